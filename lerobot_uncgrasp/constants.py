@@ -1,0 +1,31 @@
+"""Feature keys and conventions shared by the policy, the twin, the real cell and the datasets.
+
+Top-down maps live on the metric workspace grid of `lerobot_uncgrasp.workspace.WorkspaceGrid`
+(row 0 is the +y edge of the bin, column 0 its -x edge). Shapes below are per sample.
+"""
+
+# Top-down observation maps (the policy's inputs).
+OBS_COLOR = "observation.images.color"  # (3, H, W) float32 in [0, 1]
+OBS_HEIGHT = "observation.height"  # (1, H, W) float32, metres above the bin floor; 0 where invalid
+OBS_MASK = "observation.valid_mask"  # (1, H, W) float32, 1 where the cell saw valid depth
+
+# Raw camera frames, kept for datasets and for recomputing the maps.
+RAW_COLOR = "observation.images.camera_color"  # (h, w, 3) uint8
+RAW_DEPTH = "observation.camera_depth"  # (h, w) float32 metres, 0 = no depth
+
+# The grasp action: a point in the base frame and the cup's tilt (see workspace.py).
+ACTION = "action"  # (5,) float32: x, y, z [m], alpha, beta [rad]
+ACTION_NAMES = ("x", "y", "z", "alpha", "beta")
+ORIENTATION_DIM = 2  # channels of the action map: alpha, beta
+
+# Dense offline supervision (the paper's approximated ground truth).
+TARGET_Q = "target.q"  # (H, W) float32 in [0, 1]
+TARGET_ACTION = "target.action"  # (2, H, W) float32: alpha, beta [rad]
+TARGET_MASK = "target.mask"  # (H, W) float32, 1 where the targets are defined
+
+# One grasp transition (a grasp is a one-step episode).
+GRASP_PIXEL = "grasp.pixel"  # (2,) int64: row, col of the executed pixel
+GRASP_Q = "grasp.q"  # (1,) float32: predicted Q at the executed pixel
+GRASP_UNCERTAINTY = "grasp.uncertainty"  # (1,) float32: the uncertainty UCB used there
+REWARD = "next.reward"  # (1,) float32: 1 success, 0 failure
+DONE = "next.done"  # (1,) bool

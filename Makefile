@@ -1,0 +1,26 @@
+# The two commands a new user needs:
+#   make demo   sets everything up and runs the whole loop at small scale on the twin
+#   make test   sets everything up and runs the test suite
+.PHONY: setup demo test bench lint clean
+
+export MUJOCO_GL ?= egl
+export HF_HUB_OFFLINE ?= 1
+DEMO_DIR ?= outputs/demo
+
+setup:
+	@bash scripts/setup_venv.sh
+
+demo: setup
+	.venv/bin/python -m lerobot_uncgrasp.demo --output_dir=$(DEMO_DIR)
+
+test: setup
+	.venv/bin/python -m pytest tests
+
+bench: setup
+	for b in benchmarks/bench_*.py; do .venv/bin/python $$b || exit 1; done
+
+lint: setup
+	.venv/bin/ruff check .
+
+clean:
+	rm -rf .venv outputs .pytest_cache

@@ -1,0 +1,180 @@
+"""Training-time augmentation of dense grasp batches: a rigid motion of the bin plus color jitter.
+
+One random rotation about the vertical axis and one translation on the grid per sample, applied
+to every top-down map *and* to the target approach directions, so that the supervision stays
+physically consistent (a rotated box top still asks for a grasp along its rotated normal).
+
+Conventions (see `lerobot_uncgrasp.workspace`): columns run along +x, rows along -y, so a
+positive angle turns the scene counter-clockwise seen from above (+x goes to +y), and a positive
+translation moves it towards +x (columns) and +y (rows decreasing).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+
+from lerobot_uncgrasp.constants import (
+    GRASP_PIXEL,
+    OBS_COLOR,
+    OBS_HEIGHT,
+    OBS_MASK,
+    TARGET_ACTION,
+    TARGET_MASK,
+    TARGET_Q,
+)
+from lerobot_uncgrasp.workspace import angles_from_normals, approach_from_angles
+
+# Defaults used when the policy config lacks a field (the paper gives no magnitudes).
+DEFAULT_MAX_ROTATION = math.pi  # [rad]: the bin has no preferred yaw for a suction cup
+DEFAULT_MAX_TRANSLATION = 8.0  # [cells]
+DEFAULT_COLOR_JITTER = 0.2  # relative strength of brightness, contrast and saturation changes
+
+
+def _param(config, name: str, default: float) -> float:
+    value = getattr(config, name, None)
+    return float(default if value is None else value)
+
+
+def random_rigid_motions(
+    batch_size: int,
+    max_rotation: float,
+    max_translation: float,
+    generator: torch.Generator | None = None,
+    device: torch.device | str = "cpu",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Uniform angles (B,) in [-max_rotation, max_rotation] and translations (B, 2) = (tx, ty) in
+    cells in [-max_translation, max_translation]."""
+    u = torch.rand(batch_size, 3, generator=generator).to(device)
+    theta = (2 * u[:, 0] - 1) * max_rotation
+    shift = (2 * u[:, 1:] - 1) * max_translation
+    return theta, shift
+
+
+def _sampling_grid(theta: torch.Tensor, shift: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """grid_sample grid (B, H, W, 2): where each output cell reads the input.
+
+    The scene moves by p_out = R(theta) (p_in - c) + c + t in metric cell units with y up, so each
+    output cell reads p_in = R(-theta) (p_out - c - t) + c.
+    """
+    device, dtype = theta.device, torch.float32
+    rows = torch.arange(height, device=device, dtype=dtype)
+    cols = torch.arange(width, device=device, dtype=dtype)
+    v, u = torch.meshgrid(rows, cols, indexing="ij")
+    X = (u - (width - 1) / 2)[None] - shift[:, 0, None, None]  # along +x
+    Y = (-(v - (height - 1) / 2))[None] - shift[:, 1, None, None]  # along +y (rows run along -y)
+    c, s = torch.cos(theta)[:, None, None], torch.sin(theta)[:, None, None]
+    X_in = c * X + s * Y
+    Y_in = -s * X + c * Y
+    u_in = X_in + (width - 1) / 2
+    v_in = -Y_in + (height - 1) / 2
+    # Normalised coordinates for align_corners=False: pixel centres at (2i + 1) / n - 1.
+    return torch.stack([(2 * u_in + 1) / width - 1, (2 * v_in + 1) / height - 1], dim=-1)
+
+
+def transform_pixels(pixels: torch.Tensor, theta: torch.Tensor, shift: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """Where integer cells (B, 2) = (row, col) land under the motion, rounded, as (B, 2) float."""
+    row, col = pixels[:, 0].float(), pixels[:, 1].float()
+    X = col - (width - 1) / 2
+    Y = -(row - (height - 1) / 2)
+    c, s = torch.cos(theta), torch.sin(theta)
+    X_out = c * X - s * Y + shift[:, 0]
+    Y_out = s * X + c * Y + shift[:, 1]
+    return torch.stack([-Y_out + (height - 1) / 2, X_out + (width - 1) / 2], dim=-1).round()
+
+
+def rotate_tilt_angles(alpha: torch.Tensor, beta: torch.Tensor, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Turn the grasp tilt (alpha, beta) (B, ...) about the vertical axis by theta (B,): angles ->
+    outward normal n = -approach -> R_z(theta) n -> angles."""
+    normal = -approach_from_angles(alpha, beta)  # (B, ..., 3)
+    shape = (-1,) + (1,) * (alpha.ndim - 1)
+    c, s = torch.cos(theta).reshape(shape), torch.sin(theta).reshape(shape)
+    nx, ny, nz = normal.unbind(-1)
+    rotated = torch.stack([c * nx - s * ny, s * nx + c * ny, nz], dim=-1)
+    return angles_from_normals(rotated)
+
+
+def color_jitter(color: torch.Tensor, strength: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Per-sample brightness, contrast and saturation factors in [1 - strength, 1 + strength] on
+    color (B, 3, H, W) in [0, 1]; clamped back to [0, 1]."""
+    if strength <= 0:
+        return color
+    B = color.shape[0]
+    factors = (1 + (2 * torch.rand(B, 3, generator=generator) - 1) * strength).to(color)
+    brightness, contrast, saturation = (factors[:, i, None, None, None] for i in range(3))
+    out = color * brightness
+    gray = (0.299 * out[:, 0:1] + 0.587 * out[:, 1:2] + 0.114 * out[:, 2:3])
+    out = (out - gray.mean(dim=(2, 3), keepdim=True)) * contrast + gray.mean(dim=(2, 3), keepdim=True)
+    gray = (0.299 * out[:, 0:1] + 0.587 * out[:, 1:2] + 0.114 * out[:, 2:3])
+    out = (out - gray) * saturation + gray
+    return out.clamp(0.0, 1.0)
+
+
+def _warp(x: torch.Tensor, grid: torch.Tensor, mode: str) -> torch.Tensor:
+    return F.grid_sample(x, grid, mode=mode, padding_mode="zeros", align_corners=False)
+
+
+def augment_dense_batch(
+    batch: dict[str, torch.Tensor], config=None, generator: torch.Generator | None = None
+) -> dict[str, torch.Tensor]:
+    """Rotate/translate every map of a batch consistently and jitter its color; returns a new dict.
+
+    Transformed when present: OBS_COLOR (B, 3, H, W) bilinear; OBS_HEIGHT (B, 1, H, W) bilinear over
+    valid cells only (invalid zeros never leak into heights); OBS_MASK (B, 1, H, W), TARGET_Q (B, H, W),
+    TARGET_ACTION (B, 2, H, W) and TARGET_MASK (B, H, W) nearest. Cells brought in from outside the
+    grid are invalid (mask 0, target mask 0, Q 0). TARGET_ACTION's (alpha, beta) are turned by the
+    same angle. GRASP_PIXEL (B, 2) moves with the scene; a sample whose pixel would leave the grid
+    keeps its original geometry. Other keys pass through unchanged.
+
+    `config` supplies `augment_max_rotation` [rad], `augment_max_translation` [cells] and
+    `augment_color_jitter` (any missing field takes this module's default).
+    """
+    if OBS_HEIGHT not in batch:
+        raise KeyError(f"augment_dense_batch needs {OBS_HEIGHT!r} in the batch, got keys {sorted(batch)}")
+    height_map = batch[OBS_HEIGHT]
+    if height_map.ndim != 4 or height_map.shape[1] != 1:
+        raise ValueError(f"{OBS_HEIGHT} must be (B, 1, H, W), got {tuple(height_map.shape)}")
+    B, _, H, W = height_map.shape
+    expected = {
+        OBS_COLOR: (B, 3, H, W), OBS_MASK: (B, 1, H, W), TARGET_Q: (B, H, W),
+        TARGET_ACTION: (B, 2, H, W), TARGET_MASK: (B, H, W), GRASP_PIXEL: (B, 2),
+    }
+    for key, shape in expected.items():
+        if key in batch and tuple(batch[key].shape) != shape:
+            raise ValueError(f"{key} must be {shape} to match {OBS_HEIGHT} {tuple(height_map.shape)}, got {tuple(batch[key].shape)}")
+
+    device = height_map.device
+    theta, shift = random_rigid_motions(
+        B, _param(config, "augment_max_rotation", DEFAULT_MAX_ROTATION),
+        _param(config, "augment_max_translation", DEFAULT_MAX_TRANSLATION), generator, device,
+    )
+    out = dict(batch)
+    if GRASP_PIXEL in batch:
+        moved = transform_pixels(batch[GRASP_PIXEL], theta, shift, H, W)
+        inside = (moved[:, 0] >= 0) & (moved[:, 0] < H) & (moved[:, 1] >= 0) & (moved[:, 1] < W)
+        theta, shift = torch.where(inside, theta, 0.0), torch.where(inside[:, None], shift, 0.0)
+        out[GRASP_PIXEL] = torch.where(inside[:, None], moved, batch[GRASP_PIXEL].float()).to(batch[GRASP_PIXEL].dtype)
+    grid = _sampling_grid(theta, shift, H, W)
+
+    valid = batch[OBS_MASK].float() if OBS_MASK in batch else (height_map > 0).float()
+    new_valid = _warp(valid, grid, "nearest")
+    weight = _warp(valid, grid, "bilinear")
+    smooth_height = _warp(height_map * valid, grid, "bilinear") / weight.clamp_min(1e-6)
+    out[OBS_HEIGHT] = torch.where(new_valid > 0.5, smooth_height, torch.zeros_like(smooth_height))
+    if OBS_MASK in batch:
+        out[OBS_MASK] = new_valid.to(batch[OBS_MASK].dtype)
+    if OBS_COLOR in batch:
+        color = _warp(batch[OBS_COLOR].float(), grid, "bilinear")
+        color = color_jitter(color, _param(config, "augment_color_jitter", DEFAULT_COLOR_JITTER), generator)
+        out[OBS_COLOR] = color.to(batch[OBS_COLOR].dtype)
+    if TARGET_Q in batch:
+        out[TARGET_Q] = _warp(batch[TARGET_Q][:, None].float(), grid, "nearest")[:, 0].to(batch[TARGET_Q].dtype)
+    if TARGET_MASK in batch:
+        out[TARGET_MASK] = _warp(batch[TARGET_MASK][:, None].float(), grid, "nearest")[:, 0].to(batch[TARGET_MASK].dtype)
+    if TARGET_ACTION in batch:
+        angles = _warp(batch[TARGET_ACTION].float(), grid, "nearest")
+        alpha, beta = rotate_tilt_angles(angles[:, 0], angles[:, 1], theta)
+        out[TARGET_ACTION] = torch.stack([alpha, beta], dim=1).to(batch[TARGET_ACTION].dtype)
+    return out

@@ -50,22 +50,52 @@ class TopDownMaps:
         return maps[:, :1], maps[:, 1:]
 
 
+_RAY_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+_PIXEL_BITS = 24  # a frame may hold up to 2**24 pixels (16.7 MP)
+_HEIGHT_QUANTUM = 1e-5  # metres: resolution of the height key that ranks points within a cell
+
+
+def _camera_key(camera: CameraSpec) -> tuple:
+    return (camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy, np.asarray(camera.T_base_camera).tobytes())
+
+
+def camera_rays(camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel rays in the base frame for a unit depth: (3, h*w) float32 directions and the (3,)
+    camera origin, so pixel i at depth z sees origin + z * directions[:, i]. Cached per camera."""
+    key = _camera_key(camera)
+    if key not in _RAY_CACHE:
+        v, u = np.divmod(np.arange(camera.width * camera.height), camera.width)
+        rays_cam = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones(u.shape)])
+        T = np.asarray(camera.T_base_camera, dtype=np.float64)
+        if len(_RAY_CACHE) > 8:
+            _RAY_CACHE.clear()
+        _RAY_CACHE[key] = ((T[:3, :3] @ rays_cam).astype(np.float32), T[:3, 3].astype(np.float32))
+    return _RAY_CACHE[key]
+
+
+def _check_depth(depth: np.ndarray, camera: CameraSpec) -> np.ndarray:
+    if depth.ndim != 2 or depth.shape != (camera.height, camera.width):
+        raise ValueError(f"Depth image of shape {depth.shape}, the camera has {(camera.height, camera.width)}")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise TypeError(f"Depth must be float metres, got dtype {depth.dtype} (convert millimetre uint16 frames with depth * 1e-3)")
+    return depth.astype(np.float32, copy=False).ravel()
+
+
+def valid_depth(depth: np.ndarray, camera: CameraSpec) -> np.ndarray:
+    """Bool mask of depth values the camera trusts: finite and within [depth_min, depth_max]."""
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(depth) & (depth >= camera.depth_min) & (depth <= camera.depth_max)
+
+
 def depth_to_points(depth: np.ndarray, camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
     """Back-project a depth image (h, w) in metres (0 or NaN = no depth) to base-frame points.
 
     Returns points (M, 3) of the valid pixels and their flat pixel indices (M,).
     """
-    if depth.ndim != 2 or depth.shape != (camera.height, camera.width):
-        raise ValueError(f"Depth image of shape {depth.shape}, the camera has {(camera.height, camera.width)}")
-    d = depth.astype(np.float32, copy=False).ravel()
-    valid = np.isfinite(d) & (d >= camera.depth_min) & (d <= camera.depth_max)
-    idx = np.flatnonzero(valid)
-    z = d[idx]
-    v, u = np.divmod(idx, camera.width)
-    pts_cam = np.stack([(u - camera.cx) * z / camera.fx, (v - camera.cy) * z / camera.fy, z], axis=1)
-    T = camera.T_base_camera
-    pts = pts_cam @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32)
-    return pts, idx
+    d = _check_depth(depth, camera)
+    idx = np.flatnonzero(valid_depth(d, camera))
+    dirs, origin = camera_rays(camera)
+    return (d[idx, None] * dirs[:, idx].T + origin).astype(np.float32), idx
 
 
 def project_to_grid(
@@ -74,25 +104,33 @@ def project_to_grid(
     """Orthographic projection of an RGB-D frame onto the grid: the highest point of each cell wins.
 
     color (h, w, 3) uint8 aligned with depth (h, w) metres. Cells no valid point falls in stay
-    invalid (mask False, height 0): nothing is filled in here.
+    invalid (mask False, height 0, color 0): nothing is filled in here.
     """
-    if color.shape[:2] != depth.shape or color.ndim != 3 or color.shape[2] != 3:
+    if color.ndim != 3 or color.shape[2] != 3 or color.shape[:2] != depth.shape:
         raise ValueError(f"Color {color.shape} and depth {depth.shape} must be aligned (h, w, 3) and (h, w)")
-    pts, pix = depth_to_points(depth, camera)
+    d = _check_depth(depth, camera)
+    if d.size >= 2**_PIXEL_BITS:
+        raise ValueError(f"Frames of more than {2**_PIXEL_BITS} pixels are not supported, got {d.size}")
+    dirs, origin = camera_rays(camera)
     H, W = grid.shape
-    rows, cols = grid.xy_to_pixel(pts[:, 0], pts[:, 1])
-    rows, cols = np.floor(rows + 0.5).astype(np.int64), np.floor(cols + 0.5).astype(np.int64)
-    inside = (rows >= 0) & (rows < H) & (cols >= 0) & (cols < W)
-    cell = torch.from_numpy(rows[inside] * W + cols[inside])
-    z = torch.from_numpy((pts[inside, 2] - grid.floor_z).astype(np.float32))
-    top = torch.full((H * W,), -torch.inf).scatter_reduce(0, cell, z, reduce="amax", include_self=True)
-    mask = torch.isfinite(top)
-    height = torch.where(mask, top, torch.zeros(()))
-    is_top = z >= top[cell]
-    rgb = torch.zeros((H * W, 3), dtype=torch.uint8)
-    rgb[cell[is_top]] = torch.from_numpy(color.reshape(-1, 3)[pix[inside]][is_top.numpy()])
-    return TopDownMaps(
-        color=rgb.reshape(H, W, 3).numpy(),
-        height=height.reshape(H, W).numpy().astype(np.float32),
-        mask=mask.reshape(H, W).numpy(),
-    )
+    s = grid.cell_size
+    with np.errstate(invalid="ignore"):
+        x = d * dirs[0] + origin[0]
+        y = d * dirs[1] + origin[1]
+        col = np.floor((x - grid.x_min) / s)
+        row = np.floor((grid.y_max - y) / s)
+        keep = valid_depth(d, camera) & (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    pix = np.flatnonzero(keep)
+    cell = row[pix].astype(np.int64) * W + col[pix].astype(np.int64)
+    z = d[pix] * dirs[2, pix] + (origin[2] - grid.floor_z)
+    # One scatter-max ranks points by height and remembers the winner: key = height bits | pixel.
+    z_key = np.round((z.astype(np.float64) + 1000.0) / _HEIGHT_QUANTUM).astype(np.int64)
+    best = np.full(H * W, -1, dtype=np.int64)
+    np.maximum.at(best, cell, (z_key << _PIXEL_BITS) | pix)
+    mask = best >= 0
+    winner = best[mask] & ((1 << _PIXEL_BITS) - 1)
+    height = np.zeros(H * W, dtype=np.float32)
+    height[mask] = d[winner] * dirs[2, winner] + (origin[2] - grid.floor_z)
+    rgb = np.zeros((H * W, 3), dtype=np.uint8)
+    rgb[mask] = color.reshape(-1, 3)[winner]
+    return TopDownMaps(color=rgb.reshape(H, W, 3), height=height.reshape(H, W), mask=mask.reshape(H, W))

@@ -1,0 +1,140 @@
+"""Heuristic grasp labels: the paper's "approximated ground truth" for offline pretraining.
+
+Objects are found by background subtraction against the empty bin; at each object cell the target
+Q grows with the flatness of the surface under the cup (the inverse standard deviation of the
+normals in a cup-sized disc), and the target action approaches along the negative normal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
+from lerobot_uncgrasp.workspace import WorkspaceGrid, angles_from_normals
+
+
+@dataclass
+class LabelConfig:
+    """How the heuristic targets are made (lengths in metres, angles in radians)."""
+
+    object_min_height: float = 0.004  # above the empty bin: what counts as an object
+    cup_diameter: float = 0.03  # the disc over which normals must agree (the cell's cup)
+    normal_std_scale: float = 0.1  # Q = s / (s + std): 1 on a plane, 0.5 where std == s
+    normal_smoothing: int = 1  # slope-averaging radius [cells] for the normals
+    max_tilt: float | None = 0.6  # Q = 0 where the approach would tilt more (None = no limit)
+
+    def __post_init__(self):
+        if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
+            raise ValueError(f"Bad label config: {self}")
+
+
+@dataclass
+class GraspLabels:
+    """Dense targets of one scene: q (H, W) in [0, 1], action (2, H, W) = alpha, beta [rad], mask
+    (H, W) 1 where the targets are defined (valid depth), objects (H, W) bool. All float32 but objects."""
+
+    q: np.ndarray
+    action: np.ndarray
+    mask: np.ndarray
+    objects: np.ndarray
+
+
+def disc_kernel(radius_cells: float, dtype=torch.float32) -> torch.Tensor:
+    """(1, 1, k, k) 0/1 disc of the given radius in cells (at least the centre cell)."""
+    r = max(0, math.floor(radius_cells))
+    ax = torch.arange(-r, r + 1, dtype=dtype)
+    disc = (ax[:, None] ** 2 + ax[None] ** 2 <= radius_cells**2 + 1e-6).to(dtype)
+    return disc[None, None]
+
+
+def object_mask(height: torch.Tensor, mask: torch.Tensor, background: torch.Tensor | None, min_height: float) -> torch.Tensor:
+    """Background subtraction (B, 1, H, W) bool: valid cells at least `min_height` above the empty
+    bin. Where the empty bin itself was not seen (or none is given), the flat floor z = 0 stands in."""
+    valid = mask > 0.5
+    if background is None:
+        reference = torch.zeros_like(height)
+    else:
+        reference = torch.nan_to_num(background.to(height), nan=0.0)
+    return valid & (height - reference >= min_height)
+
+
+def heuristic_targets(
+    height: torch.Tensor,
+    mask: torch.Tensor,
+    cell_size: float,
+    background: torch.Tensor | None = None,
+    config: LabelConfig | None = None,
+) -> dict[str, torch.Tensor]:
+    """Dense targets for a batch: height, mask (B, 1, H, W) and optional empty-bin heights (B or 1, 1, H, W).
+
+    Returns q (B, H, W) in [0, 1], action (B, 2, H, W) as (alpha, beta), mask (B, H, W) float 0/1
+    (the valid cells: off-object cells are defined targets with Q = 0) and objects (B, H, W) bool.
+    Q = s / (s + std) * f, where std is the spread sqrt(1 - |mean n|^2) of the unit normals over the
+    valid cells of a cup-sized disc, f the fraction of that disc with valid depth (a cup over holes
+    is a gamble), and Q = 0 off objects, at invalid cells and beyond `max_tilt`.
+    """
+    config = config or LabelConfig()
+    if height.ndim != 4 or height.shape[1] != 1 or mask.shape != height.shape:
+        raise ValueError(f"height and mask must both be (B, 1, H, W), got {tuple(height.shape)} and {tuple(mask.shape)}")
+    if background is not None and (background.ndim != 4 or background.shape[-2:] != height.shape[-2:]):
+        raise ValueError(f"background must be (B or 1, 1, H, W) like height {tuple(height.shape)}, got {tuple(background.shape)}")
+    valid = (mask > 0.5).to(height.dtype)
+    normals = normals_from_height(height, valid, cell_size, smoothing=config.normal_smoothing)
+    kernel = disc_kernel(config.cup_diameter / 2 / cell_size, height.dtype).to(height.device)
+    pad = kernel.shape[-1] // 2
+    count = F.conv2d(valid, kernel, padding=pad)
+    mean_normal = F.conv2d(normals * valid, kernel.expand(3, 1, -1, -1).contiguous(), padding=pad, groups=3)
+    mean_normal = mean_normal / count.clamp_min(1.0)
+    spread = (1.0 - (mean_normal**2).sum(1, keepdim=True)).clamp_min(0.0).sqrt()
+    valid_fraction = count / kernel.sum()
+    q = config.normal_std_scale / (config.normal_std_scale + spread) * valid_fraction
+    objects = object_mask(height, valid, background, config.object_min_height)
+    alpha, beta = angles_from_normals(normals.permute(0, 2, 3, 1))
+    keep = objects
+    if config.max_tilt is not None:
+        tilt = torch.acos(normals[:, 2:3].clamp(-1.0, 1.0))
+        keep = keep & (tilt <= config.max_tilt)
+    q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
+    return {
+        "q": q[:, 0],
+        "action": torch.stack([alpha, beta], dim=1),
+        "mask": valid[:, 0],
+        "objects": objects[:, 0],
+    }
+
+
+def heuristic_labels(
+    maps: TopDownMaps, cell_size: float, background: np.ndarray | None = None, config: LabelConfig | None = None
+) -> GraspLabels:
+    """`heuristic_targets` for one scene's top-down maps; background (H, W) empty-bin heights [m] or None."""
+    height = torch.from_numpy(np.ascontiguousarray(maps.height, dtype=np.float32))[None, None]
+    mask = torch.from_numpy(maps.mask.astype(np.float32))[None, None]
+    bg = None if background is None else torch.from_numpy(np.asarray(background, dtype=np.float32))[None, None]
+    t = heuristic_targets(height, mask, cell_size, bg, config)
+    return GraspLabels(
+        q=t["q"][0].numpy().astype(np.float32),
+        action=t["action"][0].numpy().astype(np.float32),
+        mask=t["mask"][0].numpy().astype(np.float32),
+        objects=t["objects"][0].numpy(),
+    )
+
+
+def best_label_grasp(labels: GraspLabels, maps: TopDownMaps, grid: WorkspaceGrid) -> tuple[np.ndarray, tuple[int, int]]:
+    """The grasp the labels rate best: action (5,) = x, y, z [m, base frame], alpha, beta, and its
+    (row, col). On a scene without objects, the centre cell with a straight-down approach."""
+    if labels.q.shape != grid.shape:
+        raise ValueError(f"Labels of shape {labels.q.shape} on a grid of {grid.shape}")
+    if labels.q.max() > 0:
+        row, col = np.unravel_index(int(np.argmax(labels.q)), labels.q.shape)
+        alpha, beta = labels.action[:, row, col]
+    else:
+        row, col = grid.height // 2, grid.width // 2
+        alpha = beta = 0.0
+    x, y = grid.pixel_to_xy(row, col)
+    z = grid.floor_z + float(maps.height[row, col])
+    return np.array([x, y, z, alpha, beta], dtype=np.float32), (int(row), int(col))

@@ -1,0 +1,248 @@
+"""Configuration of the `uncgrasp` policy: an ensemble of ConvSAC agents with MV or QR critics.
+
+Every hyper-parameter is named once here; the names are CLI flags (`--policy.critic=qr`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
+from lerobot.optim import AdamConfig
+
+from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
+from lerobot_uncgrasp.workspace import WorkspaceGrid
+
+CRITICS = ("mv", "qr")
+EXPLORATIONS = ("sac", "ucb")
+BOOTSTRAPS = ("poisson", "bernoulli", "none")
+MAP_KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK)
+MAP_CHANNELS = {OBS_COLOR: 3, OBS_HEIGHT: 1, OBS_MASK: 1}
+ACTION_DIM = 5  # x, y, z, alpha, beta
+
+logger = logging.getLogger(__name__)
+
+
+@PreTrainedConfig.register_subclass("uncgrasp")
+@dataclass
+class UncGraspConfig(PreTrainedConfig):
+    """Ensemble ConvSAC for suction grasping on a metric top-down grid.
+
+    Inputs (per sample): OBS_COLOR (3, H, W) in [0, 1], OBS_HEIGHT (1, H, W) metres above the
+    floor, OBS_MASK (1, H, W) 0/1; normals are computed from the height map inside the model.
+    Output: ACTION (5,) = x, y, z [m, base frame], alpha, beta [rad].
+    """
+
+    # Ensemble and critic.
+    critic: str = "mv"  # "mv" (Gaussian mean-variance heads) or "qr" (quantile heads)
+    ensemble_size: int = 3  # N agents, no shared weights
+    num_quantiles: int = 10  # K, for critic="qr"
+    huber_kappa: float = 1.0  # threshold of the quantile Huber loss
+    min_variance: float = 1e-4  # floor of the mv variance head (keeps the NLL finite)
+
+    # Exploration (used by select_action when policy.explore is true).
+    exploration: str = "ucb"  # "ucb" (argmax Q + delta * V) or "sac" (sample the Gaussian policy)
+    uncertainty: str = "epistemic"  # V for UCB: "epistemic", "aleatoric" or "total"
+    ucb_ratio: float = 1.0  # delta
+    ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
+    ucb_schedule_steps: int = 3000
+
+    # Optimisation. LeRobot's trainer takes the batch size from --batch_size (the paper: 12).
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    temperature_lr: float = 1e-4
+    adam_betas: tuple[float, float] = (0.9, 0.999)
+    adam_eps: float = 1e-8
+    weight_decay: float = 0.0
+    grad_clip_norm: float = 10.0
+
+    # SAC actor: a tanh-squashed Gaussian per pixel, mean bounded by max_tilt.
+    max_tilt: float = 0.6  # [rad], cell.json "max_tilt"
+    log_std_min: float = -5.0
+    log_std_max: float = 0.0
+    temperature_init: float = 0.01  # entropy coefficient (exploration="sac" only)
+    learn_temperature: bool = False  # tune it towards target_entropy
+    target_entropy: float | None = None  # None: -2 (the number of orientation dimensions)
+    # Weight of the behaviour-cloning term towards target.action on dense data: the critic only
+    # ever sees the target action there, so it cannot tell the actor which other tilt is worse.
+    bc_weight: float = 1.0
+
+    # Bootstrap: each agent sees its own resampling of every batch ("bootstrap.weights" (B, N) in
+    # the batch overrides it).
+    bootstrap: str = "poisson"  # "poisson" (Poisson(1) weights), "bernoulli" (keep w.p. bootstrap_prob), "none"
+    bootstrap_prob: float = 0.5
+
+    # The metric map: defaults equal robots/franka_suction_cell/cell.json.
+    map_height: int = 96
+    map_width: int = 128
+    x_min: float = 0.30
+    x_max: float = 0.70
+    y_min: float = -0.15
+    y_max: float = 0.15
+    floor_z: float = 0.0
+
+    # Input scaling and normals.
+    height_scale: float = 0.1  # [m]: the network sees height / height_scale
+    normals_smoothing: int = 1  # radius passed to perception.normals_from_height
+
+    # Networks (per agent: an actor trunk and a critic trunk, U-shaped FCNs).
+    trunk_channels: list[int] = field(default_factory=lambda: [16, 32, 48, 64])  # per level, level i at stride 2^i
+    trunk_blocks: int = 2  # residual blocks at the coarsest level
+    head_hidden: int = 32  # width of the per-pixel (1x1) heads
+
+    # Augmentation of dense batches (lerobot_uncgrasp.augmentation reads these names).
+    augmentation: bool = True
+    augment_max_rotation: float = 3.141592653589793  # [rad]
+    augment_max_translation: float = 8.0  # [cells]
+    augment_color_jitter: float = 0.2
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,
+            "STATE": NormalizationMode.IDENTITY,
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+
+    def __post_init__(self):
+        super().__post_init__()
+        _check_choice("critic", self.critic, CRITICS)
+        _check_choice("exploration", self.exploration, EXPLORATIONS)
+        _check_choice("uncertainty", self.uncertainty, UNCERTAINTY_KINDS)
+        _check_choice("ucb_schedule", self.ucb_schedule, UCB_SCHEDULES)
+        _check_choice("bootstrap", self.bootstrap, BOOTSTRAPS)
+        if self.ensemble_size < 1:
+            raise ValueError(f"ensemble_size must be >= 1, got {self.ensemble_size}")
+        if self.critic == "qr" and self.num_quantiles < 2:
+            raise ValueError(f"critic='qr' needs num_quantiles >= 2, got {self.num_quantiles}")
+        if self.ucb_ratio < 0:
+            raise ValueError(f"ucb_ratio (delta) must be >= 0, got {self.ucb_ratio}")
+        if self.ucb_schedule == "cosine" and self.ucb_schedule_steps < 1:
+            raise ValueError(f"ucb_schedule='cosine' needs ucb_schedule_steps >= 1, got {self.ucb_schedule_steps}")
+        for name in ("actor_lr", "critic_lr", "temperature_lr", "max_tilt", "height_scale", "min_variance", "huber_kappa", "temperature_init"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.log_std_min >= self.log_std_max:
+            raise ValueError(f"log_std_min ({self.log_std_min}) must be < log_std_max ({self.log_std_max})")
+        if not 0 < self.bootstrap_prob <= 1:
+            raise ValueError(f"bootstrap_prob must be in (0, 1], got {self.bootstrap_prob}")
+        if self.bc_weight < 0:
+            raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
+        if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:
+            raise ValueError(
+                f"trunk_channels must be positive ints, trunk_blocks >= 0 and head_hidden >= 1; got "
+                f"{self.trunk_channels}, {self.trunk_blocks}, {self.head_hidden}"
+            )
+        self.grid  # noqa: B018 -- raises ValueError for a non-square or empty grid
+        if not self.input_features:
+            self.input_features = self.default_input_features()
+        if not self.output_features:
+            self.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))}
+
+    @property
+    def grid(self) -> WorkspaceGrid:
+        """The metric workspace grid the maps live on."""
+        return WorkspaceGrid(self.x_min, self.x_max, self.y_min, self.y_max, self.floor_z, self.map_height, self.map_width)
+
+    def default_input_features(self) -> dict[str, PolicyFeature]:
+        H, W = self.map_height, self.map_width
+        return {
+            OBS_COLOR: PolicyFeature(type=FeatureType.VISUAL, shape=(3, H, W)),
+            OBS_HEIGHT: PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+            OBS_MASK: PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+        }
+
+    @property
+    def critic_outputs(self) -> int:
+        return 2 if self.critic == "mv" else self.num_quantiles
+
+    def set_dataset_feature_metadata(self, dataset_features: dict[str, dict]) -> None:
+        """Called by LeRobot's `make_policy` with a dataset's features: keep only the three map
+        keys (raw camera frames and targets are not policy inputs) and adopt the dataset's map size."""
+        missing = [k for k in MAP_KEYS if k not in dataset_features]
+        if missing:
+            raise ValueError(
+                f"The dataset lacks the top-down map feature(s) {missing} the uncgrasp policy needs "
+                f"(it has {sorted(dataset_features)}); build them with lerobot_uncgrasp.perception.project_to_grid."
+            )
+        shapes = {k: _chw_shape(k, dataset_features[k]) for k in MAP_KEYS}
+        sizes = {s[1:] for s in shapes.values()}
+        if len(sizes) != 1:
+            raise ValueError(f"The dataset's map features disagree on the map size: {shapes}")
+        (H, W), = sizes
+        if (H, W) != (self.map_height, self.map_width):
+            logger.warning(
+                "uncgrasp: the dataset's maps are %dx%d, the config said %dx%d; using the dataset's size.",
+                H, W, self.map_height, self.map_width,
+            )
+            self.map_height, self.map_width = H, W
+            self.grid  # noqa: B018 -- the workspace must still have square cells
+        self.input_features = self.default_input_features()
+        self.validate_features()
+
+    def validate_features(self) -> None:
+        """Keep only the three map inputs and check their shapes and the action's."""
+        features = dict(self.input_features or {})
+        missing = [k for k in MAP_KEYS if k not in features]
+        if missing:
+            raise ValueError(f"uncgrasp needs the input features {list(MAP_KEYS)}; missing {missing} (have {sorted(features)})")
+        for key in MAP_KEYS:
+            shape = tuple(features[key].shape)
+            expected = (MAP_CHANNELS[key], self.map_height, self.map_width)
+            if shape != expected:
+                raise ValueError(
+                    f"input feature {key} has shape {shape}, expected {expected} (map_height={self.map_height}, "
+                    f"map_width={self.map_width}); set --policy.map_height/--policy.map_width to the maps' size"
+                )
+        self.input_features = {k: features[k] for k in MAP_KEYS}
+        action = (self.output_features or {}).get(ACTION)
+        if action is None or tuple(action.shape) != (ACTION_DIM,):
+            raise ValueError(
+                f"uncgrasp's output feature {ACTION!r} must have shape ({ACTION_DIM},) = (x, y, z, alpha, beta), "
+                f"got {None if action is None else tuple(action.shape)}"
+            )
+        self.output_features = {ACTION: action}
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        # The per-group learning rates (actor_lr, critic_lr, temperature_lr) come from
+        # UncGraspPolicy.get_optim_params(); this lr is only the default for ungrouped params.
+        return AdamConfig(
+            lr=self.critic_lr, betas=self.adam_betas, eps=self.adam_eps,
+            weight_decay=self.weight_decay, grad_clip_norm=self.grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def _chw_shape(key: str, feature: dict) -> tuple[int, int, int]:
+    """A dataset feature's shape as (C, H, W): images stored (h, w, c) are transposed, (H, W)
+    maps get a channel axis."""
+    shape = tuple(feature["shape"])
+    names = feature.get("names") or []
+    if feature.get("dtype") in ("image", "video") and len(shape) == 3 and len(names) == 3 and names[2] in ("channel", "channels"):
+        shape = (shape[2], shape[0], shape[1])
+    elif len(shape) == 2:
+        shape = (1, *shape)
+    if len(shape) != 3 or shape[0] != MAP_CHANNELS[key]:
+        raise ValueError(f"dataset feature {key} has shape {tuple(feature['shape'])}; expected ({MAP_CHANNELS[key]}, H, W)")
+    return shape

@@ -1,0 +1,378 @@
+"""The `uncgrasp` policy: an ensemble of N ConvSAC agents with MV or QR critics and UCB grasp selection.
+
+Data path of one decision: maps (color, height, mask) -> normals from the height map -> one
+vectorised pass of N actors and N critics -> Q, uncertainty and action maps -> argmax over valid
+pixels -> (x, y, z, alpha, beta) in the base frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from lerobot.policies.pretrained import PreTrainedPolicy
+from torch import Tensor, nn
+
+from lerobot_uncgrasp.constants import (
+    ACTION,
+    GRASP_PIXEL,
+    OBS_COLOR,
+    OBS_HEIGHT,
+    OBS_MASK,
+    REWARD,
+    TARGET_ACTION,
+    TARGET_MASK,
+    TARGET_Q,
+)
+from lerobot_uncgrasp.nets import INPUT_CHANNELS, EnsembleConvSAC
+from lerobot_uncgrasp.perception import normals_from_height
+from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, sanitize_maps
+from lerobot_uncgrasp.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
+
+DENSE_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK)
+
+
+class UncGraspPolicy(PreTrainedPolicy):
+    """Ensemble ConvSAC grasp policy (see the package docs and UncGraspConfig).
+
+    Attributes set by the caller: `explore` (bool, default False: greedy argmax Q with the mean
+    action, as evaluation requires); `set_online_step(step)` drives the cosine UCB schedule.
+    After every `select_action`, `last_selection` holds per-sample `pixel` (B, 2) long,
+    `q` (B,), `uncertainty` (B,), `delta` (float) and `no_grasp` (B,) bool.
+    """
+
+    config_class = UncGraspConfig
+    name = "uncgrasp"
+
+    def __init__(self, config: UncGraspConfig, dataset_stats=None, dataset_meta=None, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.grid = config.grid
+        N = config.ensemble_size
+        self.model = EnsembleConvSAC(
+            ensemble_size=N,
+            critic_outputs=config.critic_outputs,
+            trunk_channels=config.trunk_channels,
+            trunk_blocks=config.trunk_blocks,
+            head_hidden=config.head_hidden,
+            max_tilt=config.max_tilt,
+        )
+        self.log_temperature = nn.Parameter(
+            torch.full((N,), math.log(config.temperature_init)), requires_grad=config.learn_temperature
+        )
+        K = config.num_quantiles
+        self.register_buffer("quantile_taus", (2 * torch.arange(K, dtype=torch.float32) + 1) / (2 * K), persistent=False)
+        self.explore = False
+        self.online_step = 0
+        self.last_selection: dict | None = None
+
+    # ---------------------------------------------------------------- LeRobot API
+
+    def get_optim_params(self) -> list[dict]:
+        groups = [
+            {"params": self.model.actor_parameters(), "lr": self.config.actor_lr},
+            {"params": self.model.critic_parameters(), "lr": self.config.critic_lr},
+        ]
+        if self.config.learn_temperature:
+            groups.append({"params": [self.log_temperature], "lr": self.config.temperature_lr})
+        return groups
+
+    def reset(self):
+        self.last_selection = None
+
+    def set_online_step(self, step: int) -> None:
+        """The online step count that drives the cosine UCB schedule."""
+        self.online_step = int(step)
+
+    @property
+    def ucb_delta(self) -> float:
+        c = self.config
+        return ucb_delta(c.ucb_schedule, c.ucb_ratio, self.online_step, c.ucb_schedule_steps)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self.select_action(batch, **kwargs).unsqueeze(1)
+
+    # ---------------------------------------------------------------- inference
+
+    def _inputs(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], Tensor]:
+        """Sanitised maps and the network input (B, 8, H, W): color, normals, height, mask."""
+        obs = sanitize_maps({k: batch[k] for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK) if k in batch}, self.config.map_height, self.config.map_width)
+        device = self.log_temperature.device
+        color, height, mask = (obs[k].to(device) for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK))
+        normals = normals_from_height(height, mask, self.grid.cell_size, self.config.normals_smoothing)
+        x = torch.cat([color * 2.0 - 1.0, normals, height / self.config.height_scale, mask], dim=1)
+        assert x.shape[1] == INPUT_CHANNELS
+        return {OBS_COLOR: color, OBS_HEIGHT: height, OBS_MASK: mask}, x
+
+    def _actor_maps(self, actor_emb: Tensor) -> tuple[Tensor, Tensor]:
+        """Pre-squash mean and log-std (B, N, 2, H, W), log-std bounded softly to [log_std_min, log_std_max]."""
+        mean, raw_log_std = self.model.actor(actor_emb)
+        lo, hi = self.config.log_std_min, self.config.log_std_max
+        return mean, lo + 0.5 * (hi - lo) * (torch.tanh(raw_log_std) + 1.0)
+
+    def _critic_q(self, out: Tensor) -> Tensor:
+        """Q (B, N, ...) from raw critic outputs (B, N, O, ...): the mean head (mv) or the quantile mean (qr)."""
+        return out[:, :, 0] if self.config.critic == "mv" else out.mean(dim=2)
+
+    def _variance(self, out: Tensor) -> Tensor:
+        return F.softplus(out[:, :, 1]) + self.config.min_variance
+
+    def _ensemble_maps(self, out: Tensor) -> dict[str, Tensor]:
+        if self.config.critic == "mv":
+            member_q, member_var = out[:, :, 0], self._variance(out)
+            return {**mv_uncertainty(member_q, member_var), "member_q": member_q, "member_var": member_var}
+        return {**qr_uncertainty(out), "member_q": out.mean(dim=2), "member_quantiles": out}
+
+    def _predict(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        obs, x = self._inputs(batch)
+        actor_emb, critic_emb = self.model.encode(x)
+        mean, log_std = self._actor_maps(actor_emb)
+        action_map = (self.config.max_tilt * torch.tanh(mean)).mean(dim=1)  # A_mu: mean of the agents' A_mu,j
+        state_features = self.model.critic_state_features(critic_emb)
+        out = self.model.critic(state_features, action_map.unsqueeze(1))  # every critic on the executed A_mu
+        maps = self._ensemble_maps(out)
+        v = uncertainty_map(maps, self.config.uncertainty)
+        maps["q_ucb"] = ucb(maps["q"], v, self.ucb_delta)
+        maps["action_map"] = action_map
+        internals = {"mean": mean, "log_std": log_std, "state_features": state_features, "obs": obs, "v": v}
+        return maps, internals
+
+    def predict_maps(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Maps (B, H, W): q, v_epistemic, v_aleatoric, v_total, q_ucb (with the scheduled delta);
+        action_map (B, 2, H, W) = mean of the agents' A_mu; member_q (B, N, H, W); and member_var
+        (B, N, H, W) for mv or member_quantiles (B, N, K, H, W) for qr."""
+        maps, _ = self._predict(batch)
+        return maps
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], explore: bool | None = None, **kwargs) -> Tensor:
+        """One grasp per sample, (B, 5) = x, y, z [m, base frame], alpha, beta [rad].
+
+        Greedy: argmax Q with A_mu. Exploring with `ucb`: argmax Q + delta * V with A_mu; with `sac`:
+        an action map sampled from the ensemble's Gaussian policy, argmax of Q on it, the sampled
+        action there. Pixels with mask 0 are never chosen; a sample without any valid pixel gets a
+        NaN action and `no_grasp` True."""
+        explore = self.explore if explore is None else bool(explore)
+        maps, internals = self._predict(batch)
+        action_map, delta = maps["action_map"], 0.0
+        if not explore:
+            score = maps["q"]
+        elif self.config.exploration == "ucb":
+            score, delta = maps["q_ucb"], self.ucb_delta
+        else:
+            action_map = self._sample_ensemble_action_map(internals["mean"], internals["log_std"])
+            out = self.model.critic(internals["state_features"], action_map.unsqueeze(1))
+            score = self._critic_q(out).mean(dim=1)
+        height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
+        B, H, W = score.shape
+        flat = torch.where(mask, score, torch.full_like(score, -torch.inf)).reshape(B, H * W)
+        flat = torch.nan_to_num(flat, nan=-torch.inf)  # a NaN score never wins
+        no_grasp = ~mask.reshape(B, -1).any(dim=1)
+        index = flat.argmax(dim=1)
+        rows, cols = index // W, index % W
+        batch_index = torch.arange(B, device=score.device)
+        x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
+        z = self.grid.floor_z + height[batch_index, rows, cols]
+        alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
+        action = torch.stack([x, y, z, alpha, beta], dim=1)
+        action[no_grasp] = torch.nan
+        q_at = torch.where(no_grasp, torch.nan, maps["q"][batch_index, rows, cols])
+        v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
+        pixel = torch.stack([rows, cols], dim=1)
+        pixel[no_grasp] = -1
+        self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp}
+        return action
+
+    def _sample_ensemble_action_map(self, mean: Tensor, log_std: Tensor) -> Tensor:
+        """One draw (B, 2, H, W) from the ensemble's Gaussian policy: the agents' pre-squash means and
+        standard deviations averaged per pixel, then squashed by max_tilt * tanh."""
+        u = mean.mean(dim=1) + log_std.exp().mean(dim=1) * torch.randn_like(mean[:, 0])
+        return self.config.max_tilt * torch.tanh(u)
+
+    # ---------------------------------------------------------------- training
+
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
+        """Loss on dense offline targets (target.q / target.action / target.mask) and/or grasp
+        transitions (grasp.pixel, action, next.reward: the critic loss at the executed pixel only).
+
+        Returns (loss, logs); `reduction="none"` gives the per-sample loss (B,)."""
+        has_dense = all(k in batch for k in DENSE_KEYS)
+        has_transitions = GRASP_PIXEL in batch
+        if not (has_dense or has_transitions):
+            raise ValueError(
+                f"uncgrasp's forward needs dense targets {list(DENSE_KEYS)} or grasp transitions "
+                f"({GRASP_PIXEL!r}, {ACTION!r}, {REWARD!r}); got keys {sorted(batch)}"
+            )
+        if has_dense and not has_transitions and self.config.augmentation and self.training:
+            from lerobot_uncgrasp.augmentation import augment_dense_batch
+
+            batch = augment_dense_batch(batch, self.config)
+        c = self.config
+        obs, x = self._inputs(batch)
+        B, N = x.shape[0], c.ensemble_size
+        valid = obs[OBS_MASK][:, 0]  # (B, H, W)
+        actor_emb, critic_emb = self.model.encode(x)
+        state_features = self.model.critic_state_features(critic_emb)
+        per_agent = torch.zeros(B, N, device=x.device)  # (B, N): each agent's loss per sample
+        logs: dict[str, float] = {}
+
+        if has_dense:
+            target_q, target_action, target_mask = self._dense_targets(batch, obs)
+            out = self.model.critic(state_features, target_action.unsqueeze(1))
+            pixel_loss = self._critic_pixel_loss(out, target_q.unsqueeze(1))  # (B, N, H, W)
+            critic_dense = _masked_mean(pixel_loss, target_mask.unsqueeze(1))
+            per_agent = per_agent + critic_dense
+            logs["critic_dense_loss"] = critic_dense.mean().item()
+            with torch.no_grad():
+                logs["q_error_dense"] = _masked_mean((self._critic_q(out) - target_q.unsqueeze(1)).abs(), target_mask.unsqueeze(1)).mean().item()
+
+        if has_transitions:
+            pixels, executed, reward = self._transitions(batch, B)
+            out_at = self.model.critic_at(critic_emb, pixels, executed)  # (B, N, O)
+            critic_grasp = self._critic_pixel_loss(out_at, reward[:, None])  # (B, N)
+            per_agent = per_agent + critic_grasp
+            logs["critic_grasp_loss"] = critic_grasp.mean().item()
+            logs["q_grasp"] = self._critic_q(out_at).mean().item()
+
+        # Actor: maximise each agent's own Q on its own action map (critic frozen for this term).
+        mean, log_std = self._actor_maps(actor_emb)
+        if c.exploration == "sac":
+            u = mean + log_std.exp() * torch.randn_like(mean)
+            squashed = torch.tanh(u)
+            action = c.max_tilt * squashed
+            gaussian = -0.5 * ((u - mean) / log_std.exp()).square() - log_std - 0.5 * math.log(2 * math.pi)
+            log_pi = (gaussian - torch.log(c.max_tilt * (1 - squashed.square()) + 1e-6)).sum(dim=2)  # (B, N, H, W)
+        else:
+            action = c.max_tilt * torch.tanh(mean)
+            log_pi = None
+        q_actor = self._critic_q(self.model.critic(state_features.detach(), action, detach_weights=True))
+        temperature = self.log_temperature.exp().detach()[None, :, None, None]
+        actor_pixel = -q_actor if log_pi is None else temperature * log_pi - q_actor
+        valid_n = valid.unsqueeze(1)
+        actor_loss = _masked_mean(actor_pixel, valid_n)
+        per_agent = per_agent + actor_loss
+        logs["actor_loss"] = actor_loss.mean().item()
+        if log_pi is not None:
+            logs["entropy"] = -_masked_mean(log_pi.detach(), valid_n).mean().item()
+            logs["temperature"] = self.log_temperature.exp().mean().item()
+            if c.learn_temperature:
+                target_entropy = -2.0 if c.target_entropy is None else c.target_entropy
+                temp_loss = _masked_mean(-self.log_temperature[None, :, None, None] * (log_pi.detach() + target_entropy), valid_n)
+                per_agent = per_agent + temp_loss
+        if has_dense and c.bc_weight > 0:
+            bc = _masked_mean((c.max_tilt * torch.tanh(mean) - target_action.unsqueeze(1)).square().sum(dim=2), target_mask.unsqueeze(1))
+            per_agent = per_agent + c.bc_weight * bc
+            logs["bc_loss"] = bc.mean().item()
+
+        weights = self._bootstrap_weights(batch, B, x.device)
+        if reduction == "none":
+            loss = (weights * per_agent).sum(dim=1) / N
+        elif reduction == "mean":
+            loss = ((weights * per_agent).sum(dim=0) / weights.sum(dim=0).clamp_min(1e-6)).sum()
+        else:
+            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
+        logs["loss"] = loss.mean().item()
+        return loss, logs
+
+    def _critic_pixel_loss(self, out: Tensor, target: Tensor) -> Tensor:
+        """Per-agent, per-pixel critic loss: out (B, N, O, ...) against target (B, 1, ...) ->
+        (B, N, ...). Gaussian NLL (mv) or quantile Huber averaged over the K quantiles (qr)."""
+        if self.config.critic == "mv":
+            q, var = out[:, :, 0], self._variance(out)
+            return 0.5 * (torch.log(var) + (target - q).square() / var)
+        kappa = self.config.huber_kappa
+        u = target.unsqueeze(2) - out  # (B, N, K, ...)
+        huber = torch.where(u.abs() <= kappa, 0.5 * u.square(), kappa * (u.abs() - 0.5 * kappa))
+        taus = self.quantile_taus.reshape(1, 1, -1, *([1] * (out.ndim - 3)))
+        return ((taus - (u.detach() < 0).float()).abs() * huber / kappa).mean(dim=2)
+
+    def _dense_targets(self, batch, obs) -> tuple[Tensor, Tensor, Tensor]:
+        H, W = self.config.map_height, self.config.map_width
+        device = obs[OBS_MASK].device
+        target_q = _as_maps(batch[TARGET_Q], (H, W), TARGET_Q).to(device)
+        target_action = batch[TARGET_ACTION].float().to(device)
+        if target_action.ndim != 4 or tuple(target_action.shape[1:]) != (2, H, W):
+            raise ValueError(f"{TARGET_ACTION} must be (B, 2, {H}, {W}), got {tuple(target_action.shape)}")
+        target_mask = _as_maps(batch[TARGET_MASK], (H, W), TARGET_MASK).to(device)
+        finite = torch.isfinite(target_q) & torch.isfinite(target_action).all(dim=1)
+        target_mask = (target_mask > 0.5) & finite & (obs[OBS_MASK][:, 0] > 0.5)
+        return (
+            torch.where(finite, target_q, 0.0),
+            torch.where(finite.unsqueeze(1), target_action, 0.0),
+            target_mask.float(),
+        )
+
+    def _transitions(self, batch, B: int) -> tuple[Tensor, Tensor, Tensor]:
+        H, W = self.config.map_height, self.config.map_width
+        device = self.log_temperature.device
+        pixels = batch[GRASP_PIXEL]
+        action, reward = batch.get(ACTION), batch.get(REWARD)
+        if not isinstance(action, Tensor) or not isinstance(reward, Tensor):
+            raise ValueError(f"grasp transitions need tensors {ACTION!r} (B, 5) and {REWARD!r} (B, 1) beside {GRASP_PIXEL!r}")
+        pixels = pixels.reshape(B, 2).long().to(device)
+        if ((pixels[:, 0] < 0) | (pixels[:, 0] >= H) | (pixels[:, 1] < 0) | (pixels[:, 1] >= W)).any():
+            raise ValueError(f"{GRASP_PIXEL} outside the {H}x{W} map: {pixels.tolist()}")
+        if action.shape != (B, 5):
+            raise ValueError(f"{ACTION} must be (B, 5) = x, y, z, alpha, beta, got {tuple(action.shape)}")
+        reward = reward.reshape(B).float().to(device)
+        return pixels, action[:, 3:5].float().to(device), reward
+
+    def _bootstrap_weights(self, batch, B: int, device) -> Tensor:
+        N = self.config.ensemble_size
+        if BOOTSTRAP_WEIGHTS in batch:
+            w = batch[BOOTSTRAP_WEIGHTS].float().to(device)
+            if w.shape != (B, N):
+                raise ValueError(f"{BOOTSTRAP_WEIGHTS} must be (B, N) = ({B}, {N}), got {tuple(w.shape)}")
+            return w
+        if not self.training or self.config.bootstrap == "none":
+            return torch.ones(B, N, device=device)
+        if self.config.bootstrap == "poisson":
+            return torch.poisson(torch.ones(B, N, device=device))
+        return torch.bernoulli(torch.full((B, N), self.config.bootstrap_prob, device=device))
+
+    # ---------------------------------------------------------------- per-agent weights (online learners)
+
+    def agent_state_dict(self, j: int) -> dict[str, Tensor]:
+        """Agent j's weights (actor, critic, temperature), each tensor without the ensemble axis:
+        agent j of an N-ensemble and agent 0 of a 1-ensemble exchange these exactly."""
+        self._check_agent(j)
+        return {name: p.detach()[j].clone() for name, p in self.named_parameters()}
+
+    def load_agent_state_dict(self, j: int, state: dict[str, Tensor]) -> None:
+        """Overwrite agent j's weights with `state` (from `agent_state_dict` of any ensemble size)."""
+        self._check_agent(j)
+        params = dict(self.named_parameters())
+        if set(state) != set(params):
+            raise ValueError(
+                f"agent state keys do not match this policy: missing {sorted(set(params) - set(state))}, "
+                f"unexpected {sorted(set(state) - set(params))}"
+            )
+        with torch.no_grad():
+            for name, p in params.items():
+                value = state[name]
+                if tuple(value.shape) != tuple(p.shape[1:]):
+                    raise ValueError(f"agent state {name}: shape {tuple(value.shape)}, expected {tuple(p.shape[1:])}")
+                p[j].copy_(value)
+
+    def _check_agent(self, j: int) -> None:
+        if not 0 <= j < self.config.ensemble_size:
+            raise IndexError(f"agent index {j} outside the ensemble of {self.config.ensemble_size}")
+
+
+def _masked_mean(values: Tensor, mask: Tensor) -> Tensor:
+    """Mean over the last two (pixel) axes where mask is 1: values (B, N, H, W), mask broadcastable -> (B, N)."""
+    mask = mask.expand_as(values)
+    return (values * mask).sum(dim=(-2, -1)) / mask.sum(dim=(-2, -1)).clamp_min(1.0)
+
+
+def _as_maps(value: Tensor, size: tuple[int, int], key: str) -> Tensor:
+    """(B, H, W) float from (B, H, W) or (B, 1, H, W)."""
+    if value.ndim == 4 and value.shape[1] == 1:
+        value = value[:, 0]
+    if value.ndim != 3 or tuple(value.shape[1:]) != size:
+        raise ValueError(f"{key} must be (B, {size[0]}, {size[1]}), got {tuple(value.shape)}")
+    return value.float()

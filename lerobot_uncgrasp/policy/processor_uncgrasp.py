@@ -1,0 +1,139 @@
+"""Pre/post-processing pipelines of the `uncgrasp` policy.
+
+Preprocessor: rename -> add batch dim -> device -> `uncgrasp_sanitize_maps` (shape checks, NaN-safe
+height/mask) -> normalizer (identity by default: the network scales its inputs itself, and the
+action is metric). Postprocessor: unnormalizer (identity) -> cpu. LeRobot's standard step names are
+kept so that `lerobot-train --policy.path=...` can pass its usual overrides.
+
+Normals are *not* computed here: the model computes them from the height map in its forward
+path, after augmentation, so a rotated height map always comes with consistently rotated normals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from lerobot.configs import PipelineFeatureType, PolicyFeature
+from lerobot.processor import (
+    ObservationProcessorStep,
+    PolicyAction,
+    PolicyProcessorPipeline,
+    ProcessorStepRegistry,
+)
+from lerobot.processor import converters as _lerobot_converters
+from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+
+from lerobot_uncgrasp.constants import (
+    GRASP_PIXEL,
+    GRASP_Q,
+    GRASP_UNCERTAINTY,
+    OBS_COLOR,
+    OBS_HEIGHT,
+    OBS_MASK,
+    TARGET_ACTION,
+    TARGET_MASK,
+    TARGET_Q,
+)
+from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+
+BOOTSTRAP_WEIGHTS = "bootstrap.weights"  # optional (B, N) per-agent sample weights
+SUPERVISION_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK, GRASP_PIXEL, GRASP_Q, GRASP_UNCERTAINTY, BOOTSTRAP_WEIGHTS)
+
+
+def keep_supervision_keys_through_processors() -> None:
+    """Make LeRobot's batch <-> transition converters carry uncgrasp's supervision keys.
+
+    `lerobot.processor.converters.batch_to_transition` keeps only `observation.*`, action, reward,
+    done and a fixed tuple of complementary keys, so `lerobot-train`'s preprocessor would silently
+    drop "target.q", "grasp.pixel", ... before `forward` sees them. Appending them to that tuple
+    makes them travel as complementary data (and come back out of `transition_to_batch`) in every
+    pipeline, including the ones `make_pre_post_processors` loads from a checkpoint. Idempotent.
+    """
+    present = tuple(_lerobot_converters._COMPLEMENTARY_KEYS)
+    extra = tuple(k for k in SUPERVISION_KEYS if k not in present)
+    if extra:
+        _lerobot_converters._COMPLEMENTARY_KEYS = present + extra
+
+
+keep_supervision_keys_through_processors()
+
+
+def sanitize_maps(observation: dict[str, Any], height: int, width: int) -> dict[str, Any]:
+    """Check and clean the three map inputs in place of a new dict.
+
+    Accepts color (B, 3, H, W) / (3, H, W) float in [0, 1] or uint8, height and mask (B, 1, H, W),
+    (B, H, W), (1, H, W) or (H, W). Returns color (B, 3, H, W) float, height and mask (B, 1, H, W)
+    float with NaN/inf heights marked invalid (mask 0, height 0) and the mask binarised. Wrong
+    shapes raise a ValueError naming the key."""
+    for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK):
+        if key not in observation:
+            raise ValueError(f"uncgrasp needs {key!r} in the observation; got keys {sorted(observation)}")
+        if not isinstance(observation[key], torch.Tensor):
+            raise ValueError(f"{key} must be a torch.Tensor, got {type(observation[key]).__name__}")
+    out = dict(observation)
+    color = observation[OBS_COLOR]
+    if color.ndim == 3:
+        color = color.unsqueeze(0)
+    if color.ndim != 4 or tuple(color.shape[1:]) != (3, height, width):
+        raise ValueError(f"{OBS_COLOR} must be (B, 3, {height}, {width}), got {tuple(observation[OBS_COLOR].shape)}")
+    color = color.float().div(255.0) if color.dtype == torch.uint8 else color.float()
+    out[OBS_COLOR] = torch.nan_to_num(color, nan=0.0, posinf=1.0, neginf=0.0)
+
+    maps = {}
+    for key in (OBS_HEIGHT, OBS_MASK):
+        value = observation[key]
+        if value.ndim == 2:
+            value = value[None, None]
+        elif value.ndim == 3:
+            value = value.unsqueeze(1)  # (B, H, W) or an unbatched (1, H, W): both give (B, 1, H, W)
+        if value.ndim != 4 or tuple(value.shape[1:]) != (1, height, width):
+            raise ValueError(f"{key} must be (B, 1, {height}, {width}), got {tuple(observation[key].shape)}")
+        maps[key] = value.float()
+    h, m = maps[OBS_HEIGHT], maps[OBS_MASK]
+    if h.shape[0] != m.shape[0] or h.shape[0] != color.shape[0]:
+        raise ValueError(
+            f"batch sizes differ: {OBS_COLOR} {tuple(color.shape)}, {OBS_HEIGHT} {tuple(h.shape)}, {OBS_MASK} {tuple(m.shape)}"
+        )
+    valid = torch.isfinite(h) & (torch.nan_to_num(m, nan=0.0) > 0.5)
+    out[OBS_HEIGHT] = torch.where(valid, h, torch.zeros_like(h))
+    out[OBS_MASK] = valid.float()
+    return out
+
+
+@ProcessorStepRegistry.register(name="uncgrasp_sanitize_maps")
+@dataclass
+class UncGraspSanitizeMapsStep(ObservationProcessorStep):
+    """Shape-checks the top-down maps, adds the batch/channel axes height and mask lack, and marks
+    NaN/inf heights invalid (see `sanitize_maps`)."""
+
+    map_height: int = 96
+    map_width: int = 128
+
+    def observation(self, observation):
+        return sanitize_maps(observation, self.map_height, self.map_width)
+
+    def get_config(self) -> dict[str, Any]:
+        return {"map_height": self.map_height, "map_width": self.map_width}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+def make_uncgrasp_pre_post_processors(
+    config: UncGraspConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """The uncgrasp pre- and post-processor pipelines (see the module docstring)."""
+    s = make_default_policy_processor_steps(config, dataset_stats)
+    sanitize = UncGraspSanitizeMapsStep(map_height=config.map_height, map_width=config.map_width)
+    return make_policy_processor_pipelines(
+        input_steps=[s.rename_observations, s.add_batch_dim, s.to_device, sanitize, s.normalize],
+        output_steps=[s.unnormalize, s.to_cpu],
+    )

@@ -1,0 +1,134 @@
+"""The gymnasium env of the twin: one step is one grasp attempt.
+
+Observation (so that `lerobot-eval` keeps it through `preprocess_observation`):
+`{"pixels": {"color": (H, W, 3) uint8}, "environment_state": (2*H*W,) float32}`, the top-down maps
+of the shared perception path (`TopDownMaps.to_env_state()`: height then mask). The raw frame is
+`env.unwrapped.last_frame` (color, depth) and the maps `env.unwrapped.last_maps`.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.sim.scene import BinScene, SceneConfig
+
+TASKS = ("regular", "hard", "mixed")
+
+
+class UncGraspBinEnv(gym.Env):
+    """Bin picking with a suction cup. Action (5,) float32: x, y, z [m, base frame], alpha, beta [rad].
+
+    Reward 1 for a held grasp, 0 otherwise; terminated when the bin is clear, truncated after
+    `max_attempts`. Refused actions (NaN, outside the workspace or limits, unreachable) give reward 0,
+    move nothing and set `info["refused"]` and `info["refusal_reason"]`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
+
+    def __init__(
+        self,
+        task: str = "regular",
+        mode: str = "floating",
+        num_objects: int | tuple[int, int] = (10, 17),
+        max_attempts: int = 25,
+        grid_height: int = 96,
+        grid_width: int = 128,
+        camera_width: int = 640,
+        camera_height: int = 480,
+        render_mode: str | None = "rgb_array",
+        cell: str | None = None,
+        fps: int = 1,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"Unknown task {task!r}; choose one of {TASKS}")
+        if max_attempts < 1:
+            raise ValueError(f"max_attempts must be at least 1, got {max_attempts}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if isinstance(num_objects, int):
+            num_objects = (num_objects, num_objects)
+        self.task = task
+        self.max_attempts = int(max_attempts)
+        self._max_episode_steps = self.max_attempts  # read by lerobot-eval's rollout
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": fps}
+        cell_spec = load_cell(cell) if cell else load_cell()
+        self.scene = BinScene(
+            SceneConfig(mode=mode, object_set=task, num_objects=tuple(num_objects), camera_width=camera_width,
+                        camera_height=camera_height, grid_height=grid_height, grid_width=grid_width),
+            cell=cell_spec,
+        )
+        g, H, W = self.scene.grid, grid_height, grid_width
+        self.observation_space = spaces.Dict({
+            "pixels": spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), dtype=np.uint8)}),
+            "environment_state": spaces.Box(-1.0, 2.0, (2 * H * W,), dtype=np.float32),
+        })
+        z_lo, z_hi = cell_spec.grasp_z_limits
+        t = cell_spec.max_tilt
+        self.action_space = spaces.Box(
+            low=np.array([g.x_min, g.y_min, z_lo, -t, -t], dtype=np.float32),
+            high=np.array([g.x_max, g.y_max, z_hi, t, t], dtype=np.float32),
+            dtype=np.float32,
+        )
+        self.attempts = 0
+        self.successes = 0
+        self.task_description = f"Pick every object out of the bin with the suction cup ({task} objects)."
+
+    @property
+    def last_frame(self):
+        return self.scene.last_frame
+
+    @property
+    def last_maps(self):
+        return self.scene.last_maps
+
+    def _obs(self):
+        maps = self.scene.observe()
+        return {"pixels": {"color": maps.color}, "environment_state": maps.to_env_state()}
+
+    def _info(self, outcome=None):
+        s = self.scene
+        info = {
+            "is_success": s.objects_remaining == 0,
+            "grasp_success": bool(outcome.success) if outcome else False,
+            "objects_total": s.objects_total,
+            "objects_remaining": s.objects_remaining,
+            "refused": bool(outcome.refused) if outcome else False,
+            "refusal_reason": outcome.reason if outcome and outcome.refused else "",
+            "attempts": self.attempts,
+        }
+        if outcome is not None and not outcome.refused:
+            info["failure_reason"] = "" if outcome.success else outcome.reason
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        scene_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self.scene.reset(seed=scene_seed, object_set=options.get("object_set"), num_objects=options.get("num_objects"))
+        self.attempts = 0
+        self.successes = 0
+        return self._obs(), self._info()
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32).reshape(-1)
+        if action.shape != (5,):
+            raise ValueError(f"Expected a (5,) grasp action (x, y, z, alpha, beta), got shape {np.shape(action)}")
+        outcome = self.scene.execute_grasp(action)
+        self.attempts += 1
+        self.successes += int(outcome.success)
+        obs = self._obs()
+        terminated = self.scene.objects_remaining == 0
+        truncated = (not terminated) and self.attempts >= self.max_attempts
+        return obs, float(outcome.success), terminated, truncated, self._info(outcome)
+
+    def render(self):
+        if self.scene.last_frame is None:
+            return None
+        return self.scene.last_frame[0]
+
+    def close(self):
+        self.scene.close()

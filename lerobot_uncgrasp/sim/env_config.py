@@ -1,0 +1,131 @@
+"""LeRobot `EnvConfig` "uncgrasp_bin" (tasks regular / hard / mixed) and its env processor.
+
+`lerobot-eval --env.type=uncgrasp_bin --env.task=hard --policy.path=<checkpoint>` builds the gym
+env `uncgrasp_bin/<task>` (registered on import of this module) and runs the env processor
+`UncGraspEnvStateToMapsStep`, which unpacks `observation.environment_state` into the policy's
+OBS_HEIGHT and OBS_MASK (LeRobot's `preprocess_observation` already turns `pixels.color` into
+OBS_COLOR).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot.processor.pipeline import ObservationProcessorStep, ProcessorStepRegistry
+from lerobot.utils.constants import OBS_ENV_STATE
+
+from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.perception import TopDownMaps
+
+ENV_TYPE = "uncgrasp_bin"
+TASKS = ("regular", "hard", "mixed")
+ENTRY_POINT = "lerobot_uncgrasp.sim.env:UncGraspBinEnv"
+
+
+def register_gym_envs() -> None:
+    """Register `uncgrasp_bin/{regular,hard,mixed}` with gymnasium (idempotent)."""
+    for task in TASKS:
+        env_id = f"{ENV_TYPE}/{task}"
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task}, disable_env_checker=True)
+
+
+@ProcessorStepRegistry.register(name="uncgrasp_env_state_to_maps")
+@dataclass
+class UncGraspEnvStateToMapsStep(ObservationProcessorStep):
+    """`observation.environment_state` (B, 2*H*W) -> OBS_HEIGHT and OBS_MASK (B, 1, H, W)."""
+
+    map_height: int = 96
+    map_width: int = 128
+
+    def observation(self, observation):
+        if OBS_ENV_STATE not in observation:
+            return observation
+        obs = dict(observation)
+        state = obs.pop(OBS_ENV_STATE)
+        if state.ndim == 1:
+            state = state.unsqueeze(0)
+        height, mask = TopDownMaps.env_state_to_maps(state, self.map_height, self.map_width)
+        obs[OBS_HEIGHT] = height.float()
+        obs[OBS_MASK] = mask.float()
+        return obs
+
+    def get_config(self) -> dict:
+        return {"map_height": self.map_height, "map_width": self.map_width}
+
+    def transform_features(self, features):
+        out = {k: dict(v) for k, v in features.items()}
+        for group in out.values():
+            group.pop(OBS_ENV_STATE, None)
+        shape = (1, self.map_height, self.map_width)
+        out.setdefault(PipelineFeatureType.OBSERVATION, {})
+        out[PipelineFeatureType.OBSERVATION][OBS_HEIGHT] = PolicyFeature(type=FeatureType.STATE, shape=shape)
+        out[PipelineFeatureType.OBSERVATION][OBS_MASK] = PolicyFeature(type=FeatureType.STATE, shape=shape)
+        return out
+
+
+@EnvConfig.register_subclass(ENV_TYPE)
+@dataclass
+class UncGraspBinEnvConfig(EnvConfig):
+    """The simulated suction cell. One env step is one grasp attempt (fps only paces videos)."""
+
+    task: str | None = "regular"  # regular | hard | mixed
+    fps: int = 2
+    mode: str = "floating"  # floating (mocap cup) | arm (robosuite Panda + OSC)
+    num_objects: int = 17  # objects dropped per scene (the paper's evaluation scenes)
+    max_num_objects: int | None = None  # if set, each scene draws uniformly in [num_objects, max_num_objects]
+    max_attempts: int = 25
+    map_height: int = 96
+    map_width: int = 128
+    camera_width: int = 640
+    camera_height: int = 480
+    cell: str | None = None  # a folder under robots/ or a path; None = franka_suction_cell
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ValueError(f"env.task must be one of {TASKS}, got {self.task!r}")
+        if self.mode not in ("floating", "arm"):
+            raise ValueError(f"env.mode must be 'floating' or 'arm', got {self.mode!r}")
+        if self.max_num_objects is not None and self.max_num_objects < self.num_objects:
+            raise ValueError(f"max_num_objects ({self.max_num_objects}) < num_objects ({self.num_objects})")
+        H, W = self.map_height, self.map_width
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
+            "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(H, W, 3)),
+            "height": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+            "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+        }
+        self.features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+
+    @property
+    def package_name(self) -> str:
+        return "lerobot_uncgrasp.sim.env_config"
+
+    @property
+    def gym_id(self) -> str:
+        return f"{ENV_TYPE}/{self.task}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        n = self.num_objects if self.max_num_objects is None else (self.num_objects, self.max_num_objects)
+        return {
+            "mode": self.mode, "num_objects": n, "max_attempts": self.max_attempts,
+            "grid_height": self.map_height, "grid_width": self.map_width,
+            "camera_width": self.camera_width, "camera_height": self.camera_height,
+            "cell": self.cell, "fps": self.fps, "render_mode": "rgb_array",
+        }
+
+    def get_env_processors(self):
+        return (
+            PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(self.map_height, self.map_width)]),
+            PolicyProcessorPipeline(steps=[]),
+        )
+
+
+register_gym_envs()

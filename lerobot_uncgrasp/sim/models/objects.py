@@ -1,0 +1,163 @@
+"""The object sets of the paper, as robosuite objects.
+
+*regular*: opaque boxes and cylinders of varied sizes, colours and textures.
+*hard*: transparent and semi-transparent boxes and cylinders, curved objects (balls, bottles lying
+down, capsules), irregular shapes (composite L/T blocks, robosuite's lemon mesh).
+
+An `ObjectSpec` is plain data (drawn from a seeded generator), so a scene is reproducible and
+can be logged; `build_object` turns it into a robosuite `MujocoObject`.
+Geom groups: 0 = collision (robosuite's default), 2 = opaque visual, 3 = transparent visual.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass, field
+
+import numpy as np
+from robosuite.models.objects import (
+    BallObject,
+    BottleObject,
+    BoxObject,
+    CapsuleObject,
+    CompositeObject,
+    CylinderObject,
+    LemonObject,
+)
+from robosuite.utils.mjcf_utils import CustomMaterial
+
+OPAQUE_VISUAL_GROUP = 2
+TRANSPARENT_VISUAL_GROUP = 3
+REGULAR_KINDS = ("box", "cylinder")
+HARD_KINDS = ("clear_box", "clear_cylinder", "ball", "capsule", "bottle", "l_block", "t_block", "lemon")
+OBJECT_SETS = {"regular": REGULAR_KINDS, "hard": HARD_KINDS, "mixed": REGULAR_KINDS + HARD_KINDS}
+TEXTURES = ("WoodLight", "WoodRed", "WoodBlue", "PlasterCream", "Ceramic", "Clay", "FeltGray", "Brass")
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object: `kind`, `size` (half-extents in metres, meaning per kind), colour, density [kg/m^3].
+
+    `rgba[3] < 1` marks a transparent or semi-transparent object (the depth model reads it).
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    rgba: tuple[float, float, float, float]
+    density: float
+    friction: float = 0.9
+    texture: str | None = None
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def transparent(self) -> bool:
+        return self.rgba[3] < 0.999
+
+    @property
+    def radius(self) -> float:
+        """Half of the largest horizontal extent, for placement."""
+        return float(max(self.size[:2]) if self.kind not in ("ball",) else self.size[0])
+
+
+def _colour(rng: np.random.Generator, alpha: float = 1.0) -> tuple[float, float, float, float]:
+    r, g, b = colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.35, 0.95), rng.uniform(0.35, 0.95))
+    return (float(r), float(g), float(b), float(alpha))
+
+
+def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
+    """Draw the size, colour, density and texture of one object of `kind`."""
+    u = rng.uniform
+    if kind == "box":
+        size = (u(0.015, 0.045), u(0.015, 0.04), u(0.01, 0.03))
+        return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
+    if kind == "cylinder":
+        size = (u(0.016, 0.035), u(0.015, 0.04))  # radius, half-height
+        return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
+    if kind == "clear_box":
+        size = (u(0.02, 0.045), u(0.02, 0.04), u(0.012, 0.03))
+        alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
+        return ObjectSpec(kind, size, (0.85, 0.9, 0.95, alpha), u(200, 500), friction=0.6)
+    if kind == "clear_cylinder":
+        size = (u(0.018, 0.035), u(0.02, 0.045))
+        alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
+        return ObjectSpec(kind, size, (0.85, 0.92, 0.95, alpha), u(200, 500), friction=0.6)
+    if kind == "ball":
+        return ObjectSpec(kind, (u(0.02, 0.04),), _colour(rng), u(100, 400))
+    if kind == "capsule":
+        return ObjectSpec(kind, (u(0.015, 0.03), u(0.03, 0.06)), _colour(rng), u(150, 500))  # radius, half-length
+    if kind == "bottle":
+        return ObjectSpec(kind, (0.034, 0.034, 0.09), _colour(rng), 100.0)  # robosuite's mesh, fixed size
+    if kind == "lemon":
+        return ObjectSpec(kind, (0.02, 0.02, 0.03), (1.0, 0.9, 0.2, 1.0), 300.0)
+    if kind in ("l_block", "t_block"):
+        arm, width, thick = u(0.035, 0.06), u(0.01, 0.018), u(0.01, 0.02)
+        return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(200, 600))
+    raise ValueError(f"Unknown object kind {kind!r}; known: {sorted(set(OBJECT_SETS['mixed']))}")
+
+
+def sample_object_specs(rng: np.random.Generator, object_set: str, num_objects: int) -> list[ObjectSpec]:
+    """`num_objects` specs drawn uniformly over the kinds of `object_set` ("regular", "hard", "mixed")."""
+    if object_set not in OBJECT_SETS:
+        raise ValueError(f"Unknown object set {object_set!r}; choose one of {sorted(OBJECT_SETS)}")
+    if num_objects < 1:
+        raise ValueError(f"num_objects must be at least 1, got {num_objects}")
+    kinds = OBJECT_SETS[object_set]
+    return [sample_object_spec(rng, kinds[int(rng.integers(len(kinds)))]) for _ in range(num_objects)]
+
+
+def _material(spec: ObjectSpec, name: str) -> CustomMaterial | None:
+    if spec.texture is None:
+        return None
+    return CustomMaterial(
+        texture=spec.texture, tex_name=f"{name}_tex", mat_name=f"{name}_mat",
+        tex_attrib={"type": "cube"}, mat_attrib={"texrepeat": "1 1", "specular": "0.2", "shininess": "0.2"},
+    )
+
+
+def _block(spec: ObjectSpec, name: str) -> CompositeObject:
+    """An L or T block made of two boxes in one rigid body (flat top faces, off-centre mass)."""
+    arm, width, thick = spec.size
+    if spec.kind == "l_block":  # two arms meeting at a corner
+        sizes = [(arm, width, thick), (width, arm, thick)]
+        locs = [(0, 0, 0), (-arm + width, arm - width, 0)]
+    else:  # a bar and a stem from its middle
+        sizes = [(arm, width, thick), (width, arm * 0.8, thick)]
+        locs = [(0, arm * 0.8 - width, 0), (0, -width, 0)]
+    locs_arr = np.array(locs, dtype=float)
+    half = np.max(np.abs(locs_arr) + np.array(sizes), axis=0)
+    return CompositeObject(
+        name=name, total_size=list(half), geom_types=["box", "box"], geom_sizes=[list(s) for s in sizes],
+        geom_locations=[list(p) for p in locs_arr], geom_names=["a", "b"], rgba=list(spec.rgba),
+        density=spec.density, geom_frictions=[[spec.friction, 0.005, 0.0001]] * 2, locations_relative_to_center=True,
+    )
+
+
+def build_object(spec: ObjectSpec, name: str):
+    """The robosuite object for `spec`, its visual geoms moved to the group the camera model expects."""
+    common = dict(name=name, rgba=list(spec.rgba), density=spec.density, friction=[spec.friction, 0.005, 0.0001])
+    material = _material(spec, name)
+    if spec.kind in ("box", "clear_box"):
+        obj = BoxObject(size=list(spec.size), material=material, **common)
+    elif spec.kind in ("cylinder", "clear_cylinder"):
+        obj = CylinderObject(size=list(spec.size), material=material, **common)
+    elif spec.kind == "ball":
+        obj = BallObject(size=list(spec.size), **common)
+    elif spec.kind == "capsule":
+        obj = CapsuleObject(size=list(spec.size), **common)
+    elif spec.kind in ("l_block", "t_block"):
+        obj = _block(spec, name)
+    elif spec.kind == "bottle":
+        obj = BottleObject(name=name)
+    elif spec.kind == "lemon":
+        obj = LemonObject(name=name)
+    else:
+        raise ValueError(f"Unknown object kind {spec.kind!r}")
+    group = TRANSPARENT_VISUAL_GROUP if spec.transparent else OPAQUE_VISUAL_GROUP
+    root = obj.get_obj()
+    for geom in root.iter("geom"):
+        if geom.get("group") == "1":
+            geom.set("group", str(group))
+            if spec.transparent:
+                geom.set("rgba", " ".join(f"{c:.4g}" for c in spec.rgba))
+                geom.attrib.pop("material", None)
+    return obj

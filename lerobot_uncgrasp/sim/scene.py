@@ -1,0 +1,382 @@
+"""`BinScene`: the simulated cell without any gym wrapper.
+
+It builds the scene from the robosuite models (arena, objects, suction cup), drops 5-17 objects
+into the bin and lets them settle, renders the D415, and executes one grasp primitive per call:
+
+    pre-grasp above the point along the approach axis -> straight approach until contact or the
+    depth limit -> vacuum on (seal test) -> lift -> hold -> success if still held, then the object
+    is carried out of the bin and removed.
+
+`mode="floating"` drives the cup alone on a mocap body; `mode="arm"` (see `arm.py`) drives the
+Panda with robosuite's OSC controller. Both use the same seal and hold physics (`suction.py`).
+All poses in the public API are in the robot base frame (`frames.BaseFrame`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco  # noqa: E402,I001  (after camera.py has chosen the GL backend)
+import numpy as np
+
+from lerobot_uncgrasp.cell import CameraSpec, CellSpec, load_cell
+from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
+from lerobot_uncgrasp.sim.camera import (
+    ALL_VISUAL_GROUPS,
+    EMPTY_BIN_GROUPS,
+    OPAQUE_GROUPS,
+    D415DepthModel,
+    SimCamera,
+    scale_intrinsics,
+)
+from lerobot_uncgrasp.sim.frames import BaseFrame
+from lerobot_uncgrasp.sim.models.objects import TRANSPARENT_VISUAL_GROUP, ObjectSpec, sample_object_specs
+from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams, evaluate_seal
+from lerobot_uncgrasp.workspace import WorkspaceGrid, approach_from_angles, tilt_of
+
+MODES = ("floating", "arm")
+PARK_WORLD = np.array([-1.0, 0.0, 2.0])  # where the floating cup waits, out of the camera's view
+
+
+@dataclass
+class SceneConfig:
+    """How the twin builds, renders and grasps. Lengths in metres, times in seconds."""
+
+    mode: str = "floating"
+    object_set: str = "regular"
+    num_objects: tuple[int, int] = (10, 17)  # drawn uniformly in [lo, hi] when reset() gets none
+    camera_width: int | None = None  # None: the cell's D415 resolution
+    camera_height: int | None = None
+    grid_height: int | None = None  # None: the cell's grid
+    grid_width: int | None = None
+    timestep: float = 0.002
+    settle_time: float = 1.5
+    settle_after_grasp: float = 0.4
+    approach_standoff: float = 0.12  # pre-grasp distance along the approach axis
+    approach_overshoot: float = 0.025  # depth limit beyond the commanded point
+    approach_speed: float = 0.15
+    lift_speed: float = 0.4
+    depth_model: D415DepthModel = field(default_factory=D415DepthModel)
+    suction: SuctionParams | None = None  # None: from the cell's cup description
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        lo, hi = self.num_objects
+        if not 1 <= lo <= hi:
+            raise ValueError(f"num_objects must be a range 1 <= lo <= hi, got {self.num_objects}")
+
+
+@dataclass
+class GraspOutcome:
+    """What one grasp attempt did. `object_id` names the object the cup sealed on (if any)."""
+
+    success: bool
+    refused: bool = False
+    reason: str = ""
+    object_id: str | None = None
+    sealed: bool = False
+    tore_off: bool = False
+    seal: SealResult | None = None
+
+
+@dataclass
+class ObjectState:
+    """Ground truth for one object, in the base frame."""
+
+    name: str
+    spec: ObjectSpec
+    body_id: int
+    position: np.ndarray  # (3,) body origin
+    quaternion: np.ndarray  # (4,) w, x, y, z
+    com: np.ndarray  # (3,) centre of mass
+    mass: float
+    removed: bool
+
+
+class BinScene:
+    """The suction cell twin. See the module docstring; `reset()` must be called first."""
+
+    def __init__(self, config: SceneConfig | None = None, cell: CellSpec | str | None = None):
+        self.config = config or SceneConfig()
+        self.cell = cell if isinstance(cell, CellSpec) else load_cell(cell) if cell else load_cell()
+        c = self.config
+        cam = self.cell.camera
+        if c.camera_width or c.camera_height:
+            cam = scale_intrinsics(cam, c.camera_width or cam.width, c.camera_height or cam.height)
+        self.camera: CameraSpec = cam
+        g = self.cell.grid
+        self.grid: WorkspaceGrid = g.resized(c.grid_height or g.height, c.grid_width or g.width)
+        self.frame = BaseFrame()
+        self.suction = c.suction or SuctionParams(
+            diameter=self.cell.cup_diameter, bellows_length=self.cell.cup_bellows_length,
+            vacuum_pressure_kpa=self.cell.vacuum_pressure_kpa,
+        )
+        self._sim_camera = SimCamera(self.camera)
+        self.model: mujoco.MjModel | None = None
+        self.data: mujoco.MjData | None = None
+        self.specs: list[ObjectSpec] = []
+        self.names: list[str] = []
+        self.removed: list[bool] = []
+        self.rng = np.random.default_rng()
+        self.last_frame: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_maps: TopDownMaps | None = None
+        self._empty_cache: dict | None = None
+        self._driver = None
+
+    # ------------------------------------------------------------------ scene
+    def reset(self, seed: int | None = None, object_set: str | None = None, num_objects: int | None = None) -> None:
+        """A new scene: draw objects, drop them into the bin, settle. Same seed, same scene."""
+        self.rng = np.random.default_rng(seed)
+        object_set = object_set or self.config.object_set
+        if num_objects is None:
+            lo, hi = self.config.num_objects
+            num_objects = int(self.rng.integers(lo, hi + 1))
+        self.specs = sample_object_specs(self.rng, object_set, int(num_objects))
+        self.names = [f"obj{i}" for i in range(len(self.specs))]
+        self.removed = [False] * len(self.specs)
+        self._build()
+        self._drop_and_settle()
+        self.last_frame, self.last_maps = None, None
+
+    def _build(self) -> None:
+        from lerobot_uncgrasp.sim.assembly import assemble
+
+        if self._driver is not None:
+            self._driver.close()
+        self.model, self.data, self._driver, self._object_bodies, self._seals = assemble(self)
+        self._cup_body = self._driver.cup_body
+        self._sim_camera.bind(self.model)
+        self._qadr = [int(self.model.jnt_qposadr[self.model.body_jntadr[b]]) for b in self._object_bodies]
+        self._vadr = [int(self.model.jnt_dofadr[self.model.body_jntadr[b]]) for b in self._object_bodies]
+        self._obj_geoms = [np.flatnonzero(self.model.geom_bodyid == b) for b in self._object_bodies]
+        self._transparent_geoms = {
+            int(g): float(self.model.geom_rgba[g, 3])
+            for geoms in self._obj_geoms for g in geoms if self.model.geom_group[g] == TRANSPARENT_VISUAL_GROUP
+        }
+
+    def _drop_and_settle(self) -> None:
+        m, d = self.model, self.data
+        lx, ly = (s / 2 for s in self.cell.bin_inner_size)
+        cx, cy, _ = self.cell.bin_center
+        z = 0.03
+        for i, spec in enumerate(self.specs):
+            r = min(spec.radius, min(lx, ly) - 0.01)
+            x = cx + self.rng.uniform(-lx + r, lx - r)
+            y = cy + self.rng.uniform(-ly + r, ly - r)
+            q = self.rng.normal(size=4)
+            q /= np.linalg.norm(q)
+            z += 2 * max(spec.size) + 0.01
+            d.qpos[self._qadr[i]:self._qadr[i] + 3] = self.frame.to_world([x, y, z])
+            d.qpos[self._qadr[i] + 3:self._qadr[i] + 7] = q
+        mujoco.mj_forward(m, d)
+        self._settle(self.config.settle_time + z / 2.0, min_time=0.3 + math.sqrt(2 * z / 9.81))
+        # Whatever fell out of the bin does not count.
+        for i in range(len(self.specs)):
+            if not self._in_bin(i):
+                self._remove(i)
+
+    def _settle(self, max_time: float, min_time: float = 0.05, vel_tol: float = 0.02) -> None:
+        m, d = self.model, self.data
+        steps = int(max_time / m.opt.timestep)
+        check = max(1, int(0.05 / m.opt.timestep))
+        min_steps = int(min_time / m.opt.timestep)
+        for k in range(steps):
+            mujoco.mj_step(m, d)
+            if k >= min_steps and k % check == 0 and self._max_object_speed() < vel_tol:
+                break
+
+    def _max_object_speed(self) -> float:
+        live = [v for v, gone in zip(self._vadr, self.removed, strict=True) if not gone]
+        if not live:
+            return 0.0
+        idx = np.concatenate([np.arange(v, v + 3) for v in live])
+        return float(np.max(np.abs(self.data.qvel[idx])))
+
+    def _in_bin(self, i: int) -> bool:
+        p = self.frame.to_base(self.data.xpos[self._object_bodies[i]])
+        g = self.grid
+        return bool(g.x_min <= p[0] <= g.x_max and g.y_min <= p[1] <= g.y_max and -0.02 < p[2] < self.cell.bin_wall_height)
+
+    def _remove(self, i: int) -> None:
+        """Carry object i out of the cell: park it far away, out of collisions and gravity."""
+        m, d = self.model, self.data
+        self.removed[i] = True
+        b = self._object_bodies[i]
+        m.geom_contype[self._obj_geoms[i]] = 0
+        m.geom_conaffinity[self._obj_geoms[i]] = 0
+        m.body_gravcomp[b] = 1.0
+        d.qpos[self._qadr[i]:self._qadr[i] + 3] = [3.0 + 0.3 * i, 3.0, 0.5]
+        d.qvel[self._vadr[i]:self._vadr[i] + 6] = 0.0
+        mujoco.mj_forward(m, d)
+
+    @property
+    def objects_total(self) -> int:
+        return len(self.specs)
+
+    @property
+    def objects_remaining(self) -> int:
+        return sum(not r for r in self.removed)
+
+    def object_states(self, include_removed: bool = False) -> list[ObjectState]:
+        """Ground-truth poses (base frame), for the oracle and for tests."""
+        out = []
+        for i, (name, spec, b) in enumerate(zip(self.names, self.specs, self._object_bodies, strict=True)):
+            if self.removed[i] and not include_removed:
+                continue
+            out.append(ObjectState(
+                name=name, spec=spec, body_id=int(b), position=self.frame.to_base(self.data.xpos[b]),
+                quaternion=self.data.xquat[b].copy(), com=self.frame.to_base(self.data.xipos[b]),
+                mass=float(self.model.body_mass[b]), removed=self.removed[i],
+            ))
+        return out
+
+    def object_name_of_body(self, body_id: int) -> str | None:
+        for name, b in zip(self.names, self._object_bodies, strict=True):
+            if b == body_id:
+                return name
+        return None
+
+    # ------------------------------------------------------------------ sensing
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        """One D415 frame: color (h, w, 3) uint8 and sensor depth (h, w) float32 metres (0 = invalid)."""
+        self._require_scene()
+        self._driver.clear_view()
+        color, ideal = self._sim_camera.render(self.data, ALL_VISUAL_GROUPS)
+        behind = alpha = None
+        live_transparent = [i for i, s in enumerate(self.specs) if s.transparent and not self.removed[i]]
+        if live_transparent:
+            _, behind = self._sim_camera.render(self.data, OPAQUE_GROUPS, with_color=False)
+            ids = self._sim_camera.render_geom_ids(self.data, (TRANSPARENT_VISUAL_GROUP,))
+            alpha = np.ones(ideal.shape)
+            for g, a in self._transparent_geoms.items():
+                alpha[ids == g] = a
+            # Only where the transparent surface is the nearest thing along the ray.
+            alpha[behind <= ideal + 1e-3] = 1.0
+        depth = self.config.depth_model.apply(ideal, self.camera, self.rng, behind=behind, alpha=alpha)
+        self.last_frame = (color, depth)
+        return color, depth
+
+    def observe(self) -> TopDownMaps:
+        """Render once and project through the shared perception path onto the grid."""
+        color, depth = self.render()
+        self.last_maps = project_to_grid(color, depth, self.camera, self.grid)
+        return self.last_maps
+
+    def render_empty_bin(self) -> tuple[np.ndarray, np.ndarray]:
+        """The same camera seeing only the cell (no objects), through the same depth model.
+
+        Uses a fixed noise seed, so it is the same background for every scene."""
+        self._require_scene()
+        self._driver.clear_view()
+        color, ideal = self._sim_camera.render(self.data, EMPTY_BIN_GROUPS)
+        depth = self.config.depth_model.apply(ideal, self.camera, np.random.default_rng(0))
+        return color, depth
+
+    def empty_bin_maps(self) -> TopDownMaps:
+        """Top-down maps of the empty bin (for background subtraction)."""
+        if self._empty_cache is None:
+            color, depth = self.render_empty_bin()
+            self._empty_cache = {"maps": project_to_grid(color, depth, self.camera, self.grid)}
+        return self._empty_cache["maps"]
+
+    # ------------------------------------------------------------------ grasping
+    def check_action(self, action) -> str | None:
+        """Why `action` (x, y, z, alpha, beta) must be refused, or None if it may run."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (5,):
+            raise ValueError(f"A grasp action is (x, y, z, alpha, beta), got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            return "action is not finite (NaN or inf)"
+        x, y, z, alpha, beta = a
+        if not self.grid.contains(x, y):
+            return f"(x, y) = ({x:.3f}, {y:.3f}) is outside the workspace"
+        z_lo, z_hi = self.cell.grasp_z_limits
+        if not z_lo <= z <= z_hi:
+            return f"z = {z:.3f} is outside the grasp limits [{z_lo}, {z_hi}]"
+        tilt = float(tilt_of(np.float64(alpha), np.float64(beta)))
+        if tilt > self.cell.max_tilt + 1e-9:
+            return f"tilt {tilt:.2f} rad exceeds the maximum {self.cell.max_tilt}"
+        return self._driver.unreachable_reason(self._pregrasp(a), self._axis(a))
+
+    def _axis(self, a: np.ndarray) -> np.ndarray:
+        return np.asarray(approach_from_angles(np.float64(a[3]), np.float64(a[4])), dtype=np.float64)
+
+    def _pregrasp(self, a: np.ndarray) -> np.ndarray:
+        """Lip position (world) at the pre-grasp pose."""
+        return self.frame.to_world(a[:3]) - self.config.approach_standoff * self._axis(a)
+
+    def predict_seal(self, action) -> SealResult:
+        """The seal test for `action` on the scene as it is now, without moving anything."""
+        a = np.asarray(action, dtype=np.float64)
+        c = self.config
+        return evaluate_seal(self.model, self.data, self._pregrasp(a), self._axis(a),
+                             c.approach_standoff + c.approach_overshoot, self.suction)
+
+    def execute_grasp(self, action) -> GraspOutcome:
+        """Run one grasp primitive; refused actions (see `check_action`) move nothing."""
+        self._require_scene()
+        reason = self.check_action(action)
+        if reason is not None:
+            return GraspOutcome(success=False, refused=True, reason=reason)
+        a = np.asarray(action, dtype=np.float64).reshape(5)
+        c = self.config
+        axis, start = self._axis(a), self._pregrasp(a)
+        limit = c.approach_standoff + c.approach_overshoot
+        driver = self._driver
+        collision = driver.move_to_pregrasp(start, axis)
+        if collision:
+            driver.retreat()
+            self._settle(c.settle_after_grasp)
+            return GraspOutcome(success=False, reason=collision)
+        first = evaluate_seal(self.model, self.data, start, axis, limit, self.suction)
+        travel = limit if math.isnan(first.contact_distance) else first.contact_distance + 0.001
+        collision = driver.approach(start, axis, travel)
+        # The seal is judged where the lip really is now (objects may have shifted under it).
+        lip = driver.lip_position()
+        seal = evaluate_seal(self.model, self.data, lip - 0.01 * axis, axis, 0.01 + c.approach_overshoot, self.suction)
+        outcome = GraspOutcome(success=False, seal=seal, reason=collision or seal.reason)
+        vacuum = None
+        if seal.sealed and not collision:
+            i = self._object_bodies.index(seal.body_id)
+            vacuum = self._seals[i]
+            vacuum.attach(self.data, seal.center, axis)
+            outcome.sealed, outcome.object_id = True, self.names[i]
+            z0 = float(self.data.xpos[seal.body_id][2])
+        held = driver.lift_and_hold(self.cell.lift_height, self.cell.hold_time_s, vacuum)
+        if vacuum is not None:
+            i = self._object_bodies.index(seal.body_id)
+            risen = float(self.data.xpos[seal.body_id][2]) - z0
+            if held and risen > 0.5 * self.cell.lift_height:
+                outcome.success, outcome.reason = True, "held"
+                vacuum.release(self.data)
+                self._remove(i)
+            else:
+                vacuum.release(self.data)
+                outcome.tore_off = True
+                outcome.reason = f"tore off during the lift (peak load {vacuum.peak_ratio:.2f} of the vacuum's hold)"
+        driver.retreat()
+        self._settle(c.settle_after_grasp)
+        for i in range(len(self.specs)):
+            if not self.removed[i] and not self._in_bin(i):
+                self._remove(i)  # knocked out of the bin: gone
+        return outcome
+
+    def _require_scene(self) -> None:
+        if self.model is None:
+            raise RuntimeError("Call BinScene.reset(seed=...) before using the scene")
+
+    def close(self) -> None:
+        if self._driver is not None:
+            self._driver.close()
+            self._driver = None
+        if self._sim_camera is not None:
+            self._sim_camera.close()
+            self._sim_camera = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,1 @@
+"""The offline pretraining dataset: twin scenes, heuristic labels, a LeRobotDataset (v3)."""

@@ -1,0 +1,262 @@
+"""A crash-safe, resumable writer for datasets of one-frame episodes (one scene = one episode).
+
+LeRobot's v3 writer keeps parquet footers open and buffers metadata until `finalize()`, so a
+process killed mid-run would lose (or corrupt) everything since the last finalize. Here every
+finished scene is first written to a journal next to the dataset (one atomically renamed `.npz`
+per scene, durable when `add` returns), and journaled scenes are folded into the dataset in small
+transactions (create or resume, add, save, finalize; `meta/` backed up first and restored if a
+crash interrupts the fold). Reopening rolls back a half-done fold and drops journal entries that
+were already committed, so a rerun neither loses nor duplicates a scene.
+
+Dense float maps (features with two or more dimensions) get per-channel statistics, like
+LeRobot's images, instead of LeRobot's per-element ones: a (1, 96, 128) map would otherwise cost
+about 1 MB of metadata per episode, and per-pixel normalisation of a height map makes no sense.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+TASK_KEY = "task"
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, write: Callable) -> None:
+    """Write `path` through a temporary file, fsync, rename: readers see all of it or none."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def atomic_write_json(path: Path, obj) -> None:
+    atomic_write(path, lambda f: f.write(json.dumps(obj, indent=2).encode()))
+
+
+def per_channel_stats(values: np.ndarray, feature_shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """LeRobot-style stats of a stack of maps (N, *feature_shape), reduced over all but the channel
+    axis: (C, 1, 1) for (C, H, W) features, (1, 1) for (H, W) ones (both broadcast onto the map)."""
+    from lerobot.datasets.compute_stats import get_feature_stats
+
+    if len(feature_shape) not in (2, 3):
+        raise ValueError(f"per-channel stats need (C, H, W) or (H, W) maps, got {feature_shape}")
+    channels = feature_shape[0] if len(feature_shape) == 3 else 1
+    values = np.asarray(values, dtype=np.float64).reshape(-1, channels, *feature_shape[-2:])
+    stats = get_feature_stats(values, axis=(0, 2, 3), keepdims=True)
+    out_shape = (channels, 1, 1) if len(feature_shape) == 3 else (1, 1)
+    return {k: v if k == "count" else v.reshape(out_shape) for k, v in stats.items()}
+
+
+def dense_map_keys(features: dict) -> list[str]:
+    return [k for k, ft in features.items() if ft["dtype"] == "float32" and len(ft["shape"]) >= 2]
+
+
+class SceneDatasetWriter:
+    """Append scenes (one frame each) to a LeRobotDataset, crash-safely and resumably.
+
+    writer = SceneDatasetWriter(root, repo_id, features)
+    for i in range(writer.num_committed, n):
+        if not writer.is_journaled(i):
+            writer.add(i, frame)          # durable when it returns
+        if ...: writer.commit()           # fold journaled scenes into the dataset
+    writer.commit()
+
+    Scene i becomes episode i. The journal lives in `<root>.journal/`, outside the dataset folder,
+    so `push_to_hub` never uploads it. `on_commit(dataset_root)` runs inside each fold's
+    transaction (write extra metadata files there).
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        repo_id: str,
+        features: dict,
+        fps: int = 1,
+        robot_type: str | None = None,
+        on_commit: Callable[[Path], None] | None = None,
+    ):
+        self.root = Path(root)
+        self.repo_id = repo_id
+        self.features = features
+        self.fps = fps
+        self.robot_type = robot_type
+        self.on_commit = on_commit
+        self.journal_dir = self.root.parent / f"{self.root.name}.journal"
+        self.journal_dir.mkdir(parents=True, exist_ok=True)
+        self._recover()
+        info_path = self.root / "meta" / "info.json"
+        if info_path.exists():
+            info = json.loads(info_path.read_text())
+            stored = {k: (v["dtype"], tuple(v["shape"])) for k, v in info["features"].items() if k in features}
+            wanted = {k: (v["dtype"], tuple(v["shape"])) for k, v in features.items()}
+            if stored != wanted:
+                raise ValueError(
+                    f"The dataset at {self.root} has features {stored}, this run writes {wanted}: "
+                    "use another --root or the settings it was made with"
+                )
+            self._num_committed = int(info["total_episodes"])
+        else:
+            if self.root.exists() and any(self.root.iterdir()):
+                raise FileExistsError(f"{self.root} exists and is not a LeRobot dataset; refusing to write into it")
+            self._num_committed = 0
+        for tmp in self.journal_dir.glob("*.tmp"):  # a scene killed mid-write never happened
+            tmp.unlink()
+        for index in self.journaled_indices():
+            if index < self._num_committed:  # committed before its journal entry could be removed
+                self._journal_path(index).unlink()
+
+    # -- public API -----------------------------------------------------------------------------
+
+    @property
+    def num_committed(self) -> int:
+        """Scenes (episodes) in the dataset."""
+        return self._num_committed
+
+    def journaled_indices(self) -> list[int]:
+        return sorted(int(p.stem.split("_")[1]) for p in self.journal_dir.glob("scene_*.npz"))
+
+    def is_done(self, index: int) -> bool:
+        """Whether scene `index` is committed or journaled (a rerun skips it)."""
+        return index < self._num_committed or self._journal_path(index).exists()
+
+    def add(self, index: int, frame: dict) -> None:
+        """Journal scene `index` (a LeRobot frame: arrays per feature, plus `task`)."""
+        missing = set(self.features) - set(frame)
+        if missing:
+            raise KeyError(f"Scene {index} lacks features {sorted(missing)}")
+        for key, ft in self.features.items():
+            shape = tuple(np.shape(frame[key]))
+            if shape != tuple(ft["shape"]):
+                raise ValueError(f"Scene {index}: {key} has shape {shape}, the dataset stores {tuple(ft['shape'])}")
+        arrays = {k: np.asarray(frame[k]) for k in self.features}
+        arrays[TASK_KEY] = np.asarray(str(frame.get(TASK_KEY, "")))
+        atomic_write(self._journal_path(index), lambda f: np.savez(f, **arrays))
+
+    def commit(self) -> int:
+        """Fold the journaled scenes that follow the dataset's last episode into it; returns how many.
+
+        A gap (scene k journaled but k-1 missing) stops the fold at the gap: episodes stay in
+        scene order.
+        """
+        todo = []
+        for index in self.journaled_indices():
+            if index != self._num_committed + len(todo):
+                break
+            todo.append(index)
+        if not todo:
+            return 0
+        self._fold(todo)
+        for index in todo:
+            self._journal_path(index).unlink()
+        return len(todo)
+
+    def open_dataset(self):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        return LeRobotDataset(self.repo_id, root=self.root)
+
+    # -- internals ------------------------------------------------------------------------------
+
+    def _journal_path(self, index: int) -> Path:
+        return self.journal_dir / f"scene_{index:06d}.npz"
+
+    def _load_frame(self, index: int) -> dict:
+        with np.load(self._journal_path(index), allow_pickle=False) as a:
+            frame = {k: a[k] for k in self.features}
+            frame[TASK_KEY] = str(a[TASK_KEY])
+        return frame
+
+    def _marker(self) -> Path:
+        return self.journal_dir / "commit_in_progress.json"
+
+    def _fold(self, indices: list[int]) -> None:
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        marker, backup = self._marker(), self.journal_dir / "meta_backup"
+        existed = (self.root / "meta" / "info.json").exists()
+        shutil.rmtree(backup, ignore_errors=True)
+        if existed:
+            shutil.copytree(self.root / "meta", backup)
+        files_before = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if p.is_file()) if existed else []
+        atomic_write_json(marker, {"existed": existed, "files": files_before})
+
+        if existed:
+            ds = LeRobotDataset.resume(self.repo_id, root=self.root)
+        else:
+            if self.root.exists():
+                self.root.rmdir()  # empty (checked on open); LeRobot wants to create it
+            ds = LeRobotDataset.create(
+                self.repo_id, fps=self.fps, features=self.features, root=self.root,
+                robot_type=self.robot_type, use_videos=False, metadata_buffer_size=1,
+            )
+        self._compact_dense_stats(ds)
+        for index in indices:
+            frame = self._load_frame(index)
+            self._episode_frames = [frame]
+            ds.add_frame(frame)
+            ds.save_episode()
+        ds.finalize()
+        if self.on_commit is not None:
+            self.on_commit(self.root)
+        marker.unlink()
+        _fsync_dir(self.journal_dir)
+        shutil.rmtree(backup, ignore_errors=True)
+        self._num_committed += len(indices)
+
+    def _compact_dense_stats(self, ds) -> None:
+        """Replace LeRobot's per-element stats of dense maps by per-channel ones, as each episode is
+        saved (the episode's frames are known here; LeRobot passes only the stats on)."""
+        keys = dense_map_keys(self.features)
+        meta = ds.meta
+        save = meta.save_episode
+
+        def save_episode(episode_index, episode_length, episode_tasks, episode_stats, episode_metadata):
+            stats = dict(episode_stats)
+            for key in keys:
+                values = np.stack([np.asarray(f[key], dtype=np.float32) for f in self._episode_frames])
+                stats[key] = per_channel_stats(values, tuple(self.features[key]["shape"]))
+            return save(episode_index, episode_length, episode_tasks, stats, episode_metadata)
+
+        meta.save_episode = save_episode
+
+    def _recover(self) -> None:
+        """Undo a fold that a crash interrupted: restore meta/ and drop the files it added."""
+        marker = self._marker()
+        if not marker.exists():
+            return
+        state = json.loads(marker.read_text())
+        logger.warning("Rolling back an interrupted commit into %s", self.root)
+        if not state["existed"]:
+            shutil.rmtree(self.root, ignore_errors=True)
+        else:
+            keep = set(state["files"])
+            shutil.rmtree(self.root / "meta", ignore_errors=True)
+            shutil.copytree(self.journal_dir / "meta_backup", self.root / "meta")
+            for p in sorted(self.root.rglob("*"), reverse=True):
+                rel = str(p.relative_to(self.root))
+                if p.is_file() and rel not in keep and not rel.startswith("meta/"):
+                    p.unlink()
+                elif p.is_dir() and not any(p.iterdir()):
+                    p.rmdir()
+        shutil.rmtree(self.journal_dir / "meta_backup", ignore_errors=True)
+        marker.unlink()

@@ -1,0 +1,142 @@
+"""Push and pull of checkpoints and episode datasets, in exactly the layout the Hub holds.
+
+Hub layouts:
+  model repo   = a LeRobot `pretrained_model/` folder (config.json, model.safetensors,
+                 train_config.json, policy_{pre,post}processor*.json/.safetensors) + README.md (card)
+                 + metrics.json when metrics were given
+  dataset repo = a LeRobotDataset v3 root (meta/, data/, videos/ or images/) + README.md (card),
+                 tagged with the dataset's codebase version (LeRobot loads that tag)
+
+`stage_*` builds that layout in a local folder (what is uploaded, byte for byte); `push_*` stages
+and uploads it; `pull_*` accepts a repo id or a local folder in the same layout.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import threading
+from pathlib import Path
+
+from lerobot_uncgrasp.hub.cards import render_dataset_card, render_model_card
+
+logger = logging.getLogger(__name__)
+
+CHECKPOINT_REQUIRED = ("config.json", "model.safetensors")
+CHECKPOINT_PATTERNS = ("*.json", "*.safetensors", "*.md", "*.yaml")
+DATASET_REQUIRED = ("meta/info.json",)
+
+
+class HubLayoutError(ValueError):
+    """A folder is not a checkpoint or dataset in the layout the Hub expects."""
+
+
+def find_pretrained_model(path: str | Path) -> Path:
+    """The `pretrained_model` folder of a LeRobot training output: accepts the folder itself, a
+    `checkpoints/<step>` folder, a run folder (takes `checkpoints/last`) or a pulled Hub snapshot."""
+    p = Path(path)
+    for candidate in (p, p / "pretrained_model", p / "checkpoints" / "last" / "pretrained_model"):
+        if all((candidate / f).is_file() for f in CHECKPOINT_REQUIRED):
+            return candidate
+    raise HubLayoutError(f"No checkpoint at {p}: expected {CHECKPOINT_REQUIRED} in it or in pretrained_model/ below it")
+
+
+def check_dataset_root(root: str | Path) -> Path:
+    root = Path(root)
+    missing = [f for f in DATASET_REQUIRED if not (root / f).is_file()]
+    if missing or not (root / "data").is_dir():
+        raise HubLayoutError(f"No LeRobotDataset at {root}: missing {missing or ['data/']}")
+    return root
+
+
+def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, metrics: dict | None = None) -> Path:
+    """Write the model repo's exact content into `out_dir` (replaced) and return it."""
+    src = find_pretrained_model(checkpoint)
+    out = Path(out_dir)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    for pattern in CHECKPOINT_PATTERNS:
+        for f in src.glob(pattern):
+            if f.is_file() and f.name != "README.md":
+                shutil.copy2(f, out / f.name)
+    if metrics:
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
+    (out / "README.md").write_text(render_model_card(out, repo_id, metrics))
+    return out
+
+
+def stage_dataset(root: str | Path, out_dir: str | Path, repo_id: str, lock: threading.Lock | None = None) -> Path:
+    """Copy a dataset root into `out_dir` (replaced) with its card. `lock`, when given, is held
+    while copying, so a writer holding it between bins never has a half-written bin uploaded."""
+    src = check_dataset_root(root)
+    out = Path(out_dir)
+    if out.exists():
+        shutil.rmtree(out)
+    ignore = shutil.ignore_patterns("*.tmp", "*.lock", ".cache", "journal*", "*.npz", "*.bak")
+    if lock is not None:
+        with lock:
+            shutil.copytree(src, out, ignore=ignore)
+    else:
+        shutil.copytree(src, out, ignore=ignore)
+    (out / "README.md").write_text(render_dataset_card(out, repo_id))
+    return out
+
+
+def _api(api=None, endpoint: str | None = None, token: str | None = None):
+    if api is not None:
+        return api
+    from huggingface_hub import HfApi
+
+    return HfApi(endpoint=endpoint, token=token)
+
+
+def upload_staged(
+    staged: Path, repo_id: str, repo_type: str, api=None, private: bool = False, message: str | None = None, tag: str | None = None
+) -> str:
+    """Create the repo if needed and upload a staged folder in one commit; returns the commit URL."""
+    api = _api(api)
+    api.create_repo(repo_id=repo_id, repo_type=repo_type, private=private, exist_ok=True)
+    info = api.upload_folder(
+        repo_id=repo_id,
+        repo_type=repo_type,
+        folder_path=str(staged),
+        commit_message=message or f"uncgrasp: upload {repo_type} from {staged.name}",
+    )
+    if tag is not None:
+        api.create_tag(repo_id=repo_id, repo_type=repo_type, tag=tag, exist_ok=True)
+    return getattr(info, "commit_url", str(info))
+
+
+def push_checkpoint(
+    checkpoint: str | Path, repo_id: str, staging_dir: str | Path, metrics: dict | None = None, api=None, private: bool = False
+) -> str:
+    staged = stage_checkpoint(checkpoint, staging_dir, repo_id, metrics)
+    return upload_staged(staged, repo_id, "model", api=api, private=private, message="uncgrasp: policy, processors, card")
+
+
+def push_dataset(
+    root: str | Path, repo_id: str, staging_dir: str | Path, api=None, private: bool = False, lock: threading.Lock | None = None
+) -> str:
+    staged = stage_dataset(root, staging_dir, repo_id, lock=lock)
+    version = json.loads((staged / "meta" / "info.json").read_text()).get("codebase_version", "v3.0")
+    return upload_staged(staged, repo_id, "dataset", api=api, private=private, message="uncgrasp: grasp episodes", tag=version)
+
+
+def pull_checkpoint(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:
+    """A local checkpoint folder in Hub layout (`UncGraspPolicy.from_pretrained` takes it)."""
+    p = Path(repo_id_or_path)
+    if p.exists():
+        return find_pretrained_model(p)
+    path = _api(api).snapshot_download(repo_id=str(repo_id_or_path), repo_type="model", revision=revision, local_dir=local_dir)
+    return find_pretrained_model(path)
+
+
+def pull_dataset(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:
+    """A local LeRobotDataset root (`LeRobotDataset(repo_id, root=...)` takes it)."""
+    p = Path(repo_id_or_path)
+    if p.exists():
+        return check_dataset_root(p)
+    path = _api(api).snapshot_download(repo_id=str(repo_id_or_path), repo_type="dataset", revision=revision, local_dir=local_dir)
+    return check_dataset_root(path)

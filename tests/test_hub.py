@@ -1,0 +1,305 @@
+"""Hub push/pull: the round trip through local folders in the exact Hub layout, and the push path
+against a STAND-IN of the Hub HTTP API (a tiny HTTP server on 127.0.0.1 that `HfApi(endpoint=...)`
+talks to), including an upload cut off mid-way and its retry. Nothing here reaches the real Hub."""
+
+from __future__ import annotations
+
+import base64
+import json
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from safetensors.torch import save_file
+
+from lerobot_uncgrasp.hub import (
+    HubLayoutError,
+    HubSync,
+    SyncJob,
+    find_pretrained_model,
+    pull_checkpoint,
+    pull_dataset,
+    push_checkpoint,
+    push_dataset,
+    stage_checkpoint,
+    stage_dataset,
+)
+from lerobot_uncgrasp.hub.cards import CELL_METADATA
+from lerobot_uncgrasp.hub.sync import folder_fingerprint
+
+
+# ----------------------------------------------------------------------------- stand-in Hub
+class StandInHub(ThreadingHTTPServer):
+    """Stand-in of the Hub HTTP API: repos/create, preupload, commit (ndjson, inline base64 files), tag.
+
+    `drop_commits` cuts the next N commit uploads off mid-body (the connection closes without an
+    answer, as a dying network would); `hold_commits` makes commits wait until it is set."""
+
+    daemon_threads = True
+
+    def __init__(self):
+        super().__init__(("127.0.0.1", 0), _Handler)
+        self.repos: dict[tuple[str, str], dict[str, bytes]] = {}
+        self.tags: dict[tuple[str, str], list[str]] = {}
+        self.commits = 0
+        self.drop_commits = 0
+        self.hold_commits: threading.Event | None = None
+        self.commit_started = threading.Event()
+        self.requests: list[str] = []
+        self.cards: list[str] = []
+
+    @property
+    def endpoint(self) -> str:
+        return f"http://127.0.0.1:{self.server_address[1]}"
+
+
+class _Handler(BaseHTTPRequestHandler):
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, *args):
+        pass
+
+    def _reply(self, status: int, payload) -> None:
+        body = json.dumps(payload).encode()
+        self.send_response(status)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def do_POST(self):
+        hub: StandInHub = self.server
+        path = self.path.split("?")[0]
+        hub.requests.append(f"POST {path}")
+        length = int(self.headers.get("Content-Length", 0))
+        parts = path.strip("/").split("/")
+        if path == "/api/repos/create":
+            req = json.loads(self.rfile.read(length))
+            repo_type = req.get("type", "model")
+            repo_id = f"{req['organization']}/{req['name']}" if req.get("organization") else req["name"]
+            hub.repos.setdefault((repo_type, repo_id), {})
+            return self._reply(200, {"url": f"{hub.endpoint}/{repo_id}", "name": repo_id})
+        if path == "/api/validate-yaml":  # the Hub checks a card's front matter before a commit
+            content = json.loads(self.rfile.read(length))["content"]
+            try:
+                meta = yaml.safe_load(content.split("---")[1]) if content.startswith("---") else {}
+                errors = [] if isinstance(meta, dict) else [{"message": "front matter is not a mapping"}]
+            except yaml.YAMLError as e:
+                errors = [{"message": str(e)}]
+            hub.cards.append(content)
+            return self._reply(400 if errors else 200, {"errors": errors, "warnings": []})
+        if len(parts) >= 6 and parts[0] == "api":
+            repo_type, repo_id, action = parts[1][:-1], f"{parts[2]}/{parts[3]}", parts[4]
+            if action == "preupload":
+                req = json.loads(self.rfile.read(length))
+                files = [{"path": f["path"], "uploadMode": "regular", "shouldIgnore": False} for f in req["files"]]
+                return self._reply(200, {"files": files})
+            if action == "commit":
+                hub.commit_started.set()
+                if hub.hold_commits is not None:
+                    hub.hold_commits.wait(30)
+                if hub.drop_commits > 0:
+                    hub.drop_commits -= 1
+                    self.rfile.read(max(1, length // 2))  # half the upload arrives, then the link dies
+                    self.close_connection = True
+                    self.connection.shutdown(2)
+                    return
+                lines = [json.loads(line) for line in self.rfile.read(length).splitlines() if line.strip()]
+                files = hub.repos.setdefault((repo_type, repo_id), {})
+                for item in lines:
+                    if item["key"] == "file":
+                        files[item["value"]["path"]] = base64.b64decode(item["value"]["content"])
+                hub.commits += 1
+                oid = f"{hub.commits:040x}"
+                return self._reply(200, {"commitUrl": f"{hub.endpoint}/{repo_id}/commit/{oid}", "commitOid": oid})
+            if action == "tag":
+                req = json.loads(self.rfile.read(length))
+                hub.tags.setdefault((repo_type, repo_id), []).append(req["tag"])
+                return self._reply(200, {})
+        self.rfile.read(length)
+        self._reply(404, {"error": f"stand-in Hub does not serve {path}"})
+
+
+@pytest.fixture
+def hub(monkeypatch):
+    import huggingface_hub.constants as hf_constants
+
+    # The test session runs with HF_HUB_OFFLINE=1; this stand-in lives on 127.0.0.1, so lift it here only.
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    server = StandInHub()
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server
+    if server.hold_commits is not None:
+        server.hold_commits.set()
+    server.shutdown()
+    server.server_close()
+
+
+@pytest.fixture(autouse=True)
+def no_backoff_sleep(monkeypatch):
+    """HfApi retries a failed request up to 5 times itself, sleeping 1, 2, 4, 8, 8 s; the retries
+    still happen here, only their sleeps are skipped (they would add 23 s per failed push)."""
+    import time as real_time
+    import types
+
+    import huggingface_hub.utils._http as hf_http
+
+    fake_time = types.SimpleNamespace(**{k: getattr(real_time, k) for k in dir(real_time) if not k.startswith("_")})
+    fake_time.sleep = lambda s: None
+    monkeypatch.setattr(hf_http, "time", fake_time)
+
+
+@pytest.fixture
+def api(hub):
+    from huggingface_hub import HfApi
+
+    return HfApi(endpoint=hub.endpoint, token="hf_standin_token")
+
+
+# ----------------------------------------------------------------------------- local data
+@pytest.fixture
+def checkpoint(tmp_path) -> Path:
+    """A LeRobot training output: run/checkpoints/000500/pretrained_model, `last` pointing at it."""
+    ckpt = tmp_path / "run" / "checkpoints" / "000500" / "pretrained_model"
+    ckpt.mkdir(parents=True)
+    policy_cfg = {"type": "uncgrasp", "num_agents": 3, "critic": "mv", "uncertainty": "epistemic", "delta_schedule": "cosine"}
+    (ckpt / "config.json").write_text(json.dumps(policy_cfg))
+    (ckpt / "train_config.json").write_text(json.dumps({"steps": 500, "batch_size": 12, "dataset": {"repo_id": "user/grasps"}}))
+    (ckpt / "policy_preprocessor.json").write_text(json.dumps({"name": "policy_preprocessor", "steps": []}))
+    save_file({"actor.weight": torch.arange(12.0).reshape(3, 4)}, str(ckpt / "model.safetensors"))
+    (tmp_path / "run" / "checkpoints" / "last").symlink_to("000500")
+    return tmp_path / "run"
+
+
+@pytest.fixture(scope="module")
+def dataset_root(tmp_path_factory) -> Path:
+    from lerobot.datasets import LeRobotDataset
+
+    root = tmp_path_factory.mktemp("ds") / "grasps"
+    feats = {
+        "observation.height": {"dtype": "float32", "shape": (1, 4, 4), "names": None},
+        "action": {"dtype": "float32", "shape": (5,), "names": ["x", "y", "z", "alpha", "beta"]},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+    }
+    ds = LeRobotDataset.create("user/grasps", fps=1, root=root, features=feats, use_videos=False, robot_type="franka_suction_cell_sim")
+    for _ in range(2):
+        for i in range(3):
+            frame = {"observation.height": np.zeros((1, 4, 4), np.float32), "action": np.zeros(5, np.float32)}
+            ds.add_frame({**frame, "next.reward": np.array([i % 2], np.float32), "task": "ucb/epistemic/cosine"})
+        ds.save_episode()
+    ds.finalize()
+    (root / CELL_METADATA).write_text(json.dumps({"name": "franka_suction_cell", "camera": {"fx": 615.0, "fy": 615.0, "cx": 320.0, "cy": 240.0}}))
+    return root
+
+
+def tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# ----------------------------------------------------------------------------- tests
+def test_checkpoint_round_trip_through_local_folders_in_hub_layout(checkpoint, tmp_path):
+    staged = stage_checkpoint(checkpoint, tmp_path / "stage", "user/uncgrasp-policy", metrics={"grasp_success_rate": 0.79})
+    files = tree(staged)
+    assert set(files) == {"config.json", "train_config.json", "policy_preprocessor.json", "model.safetensors", "metrics.json", "README.md"}
+    card = files["README.md"].decode()
+    assert "library_name: lerobot" in card and "- user/grasps" in card
+    assert "| num_agents | 3 |" in card and "| delta_schedule | `cosine` |" in card
+    assert "| grasp_success_rate | 0.79 |" in card and '"steps": 500' in card
+    pulled = pull_checkpoint(staged)
+    src = find_pretrained_model(checkpoint)
+    for name in ("config.json", "model.safetensors", "train_config.json"):
+        assert (pulled / name).read_bytes() == (src / name).read_bytes()
+
+
+def test_dataset_round_trip_through_local_folders_in_hub_layout(dataset_root, tmp_path):
+    staged = stage_dataset(dataset_root, tmp_path / "stage", "user/grasps")
+    src, out = tree(dataset_root), tree(staged)
+    assert set(out) == set(src) | {"README.md"} and all(out[k] == src[k] for k in src)
+    card = out["README.md"].decode()
+    assert "Episodes: 2" in card and "Frames: 6" in card and "successes: 2 (33.3 %)" in card
+    assert "`ucb/epistemic/cosine`" in card and "fx=615.0" in card
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset("user/grasps", root=pull_dataset(staged))
+    assert ds.num_episodes == 2 and len(ds) == 6 and float(ds[1]["next.reward"]) == 1.0
+
+
+def test_layout_errors_are_clear(tmp_path):
+    with pytest.raises(HubLayoutError, match="config.json"):
+        stage_checkpoint(tmp_path, tmp_path / "out", "user/x")
+    with pytest.raises(HubLayoutError, match="meta/info.json"):
+        stage_dataset(tmp_path, tmp_path / "out", "user/x")
+
+
+def test_push_checkpoint_to_stand_in_hub_uploads_exactly_the_staged_layout(hub, api, checkpoint, tmp_path):
+    url = push_checkpoint(checkpoint, "user/uncgrasp-policy", tmp_path / "stage", metrics={"clearing_rate": 0.9}, api=api)
+    assert url.startswith(hub.endpoint)
+    assert hub.repos[("model", "user/uncgrasp-policy")] == tree(tmp_path / "stage")
+    # A folder holding what the Hub holds is a checkpoint the policy loader takes.
+    mirror = tmp_path / "mirror"
+    for rel, data in hub.repos[("model", "user/uncgrasp-policy")].items():
+        (mirror / rel).parent.mkdir(parents=True, exist_ok=True)
+        (mirror / rel).write_bytes(data)
+    assert (pull_checkpoint(mirror) / "model.safetensors").read_bytes() == (find_pretrained_model(checkpoint) / "model.safetensors").read_bytes()
+
+
+def test_push_dataset_to_stand_in_hub_tags_the_codebase_version(hub, api, dataset_root, tmp_path):
+    push_dataset(dataset_root, "user/grasps", tmp_path / "stage", api=api)
+    stored = hub.repos[("dataset", "user/grasps")]
+    assert "meta/info.json" in stored and "README.md" in stored and any(k.startswith("data/") for k in stored)
+    assert hub.tags[("dataset", "user/grasps")] == ["v3.0"]
+
+
+def test_upload_cut_mid_way_is_retried_by_hfapi_without_a_half_commit(hub, api, checkpoint, tmp_path):
+    hub.drop_commits = 1
+    push_checkpoint(checkpoint, "user/policy", tmp_path / "stage", api=api)
+    assert hub.requests.count("POST /api/models/user/policy/commit/main") == 2 and hub.commits == 1
+    assert hub.repos[("model", "user/policy")] == tree(tmp_path / "stage")
+
+
+def test_outage_longer_than_hfapi_retries_is_retried_by_the_sync_and_local_data_is_untouched(hub, api, dataset_root, tmp_path):
+    before = folder_fingerprint(dataset_root)
+    hub.drop_commits = 6  # more cut uploads than HfApi's own 5 retries
+    job = SyncJob("dataset", dataset_root, "user/grasps")
+    sync = HubSync([job], every_s=60, retry_base_s=0.01, api=api, staging_root=tmp_path / "staging")
+    assert sync.push_job(job) is False  # never raises
+    assert job.failures == 1 and job.last_error and ("dataset", "user/grasps") not in hub.tags
+    assert hub.repos.get(("dataset", "user/grasps"), {}) == {}  # the cut commits left nothing half-written
+    assert folder_fingerprint(dataset_root) == before
+    assert sync.push_job(job) is True
+    assert job.failures == 0 and job.pushes == 1 and "meta/info.json" in hub.repos[("dataset", "user/grasps")]
+    commits = hub.commits
+    assert sync.push_job(job) is True and hub.commits == commits  # nothing changed: nothing pushed
+    assert sync.retry_delay(1) == 0.01 and sync.retry_delay(5) == 0.16 and sync.retry_delay(50) == 60
+
+
+def test_background_sync_never_blocks_the_caller_and_retries_an_unreachable_hub(hub, api, checkpoint, dataset_root, tmp_path):
+    hub.drop_commits = 8  # the first push of each job outlasts HfApi's retries: the sync's own retry is needed
+    hub.hold_commits = threading.Event()
+    jobs = [SyncJob("dataset", dataset_root, "user/grasps"), SyncJob("checkpoint", checkpoint, "user/policy")]
+    sync = HubSync(jobs, every_s=0.05, retry_base_s=0.01, api=api, staging_root=tmp_path / "staging").start()
+    assert hub.commit_started.wait(20)
+    # The Hub is stuck mid-commit; the caller (the robot loop) carries on meanwhile.
+    robot_steps = sum(1 for _ in range(1000))
+    assert robot_steps == 1000 and sync._thread.is_alive() and all(j.pushes == 0 for j in jobs)
+    hub.hold_commits.set()
+    assert sync.stop(final_push=True, timeout_s=30)
+    assert all(j.pushes >= 1 and j.failures == 0 for j in jobs)
+    assert "model.safetensors" in hub.repos[("model", "user/policy")]
+    assert "meta/info.json" in hub.repos[("dataset", "user/grasps")]
+
+
+def test_unreachable_hub_is_reported_not_raised(tmp_path, checkpoint, monkeypatch):
+    import huggingface_hub.constants as hf_constants
+    from huggingface_hub import HfApi
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    dead = HfApi(endpoint="http://127.0.0.1:9", token="hf_x")  # nothing listens on port 9 (discard)
+    job = SyncJob("checkpoint", checkpoint, "user/policy")
+    sync = HubSync([job], every_s=60, retry_base_s=0.01, api=dead, staging_root=tmp_path / "s")
+    assert sync.sync_now() is False and job.failures == 1 and "Error" in job.last_error

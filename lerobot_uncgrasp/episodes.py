@@ -469,7 +469,11 @@ def _shape_to_tuple(ft: dict) -> dict:
 def load_grasp_attempts(root: str | Path) -> list[GraspAttempt]:
     """Every attempt under `root`, committed (read from the dataset) and in flight (the journal),
     in recording order. Maps come back exactly as written (height in metres)."""
-    writer = GraspEpisodeWriter(root)
+    return read_attempts(GraspEpisodeWriter(root))
+
+
+def read_attempts(writer: GraspEpisodeWriter) -> list[GraspAttempt]:
+    """Every attempt a writer holds: its committed dataset, then its bin in flight."""
     attempts = []
     if writer.num_episodes:
         import torch

@@ -1,0 +1,166 @@
+"""An actor: runs the acting ensemble on one env (a twin, or a real cell) and feeds the replay.
+
+Every attempt goes to the replay before the next decision (durable on return), so a killed actor
+loses at most the grasp in flight. An exception inside a grasp marks the attempt failed, resets
+the scene and is logged; an actor that Ray restarts closes the bin it was in and starts a new one.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import traceback
+
+import numpy as np
+import torch
+
+from lerobot_uncgrasp.episodes import GraspAttempt
+from lerobot_uncgrasp.online.policies import build_ensemble, make_processors
+
+logger = logging.getLogger(__name__)
+
+
+def make_grasp_env(env_cfg):
+    """One (non-vectorised) gym env from a LeRobot EnvConfig, e.g. uncgrasp_bin/hard."""
+    import importlib
+
+    import gymnasium as gym
+
+    if env_cfg.gym_id not in gym.registry:
+        importlib.import_module(env_cfg.package_name)
+    return gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs)
+
+
+def _scalar(x, default=float("nan")) -> float:
+    if x is None:
+        return default
+    if isinstance(x, torch.Tensor):
+        return float(x.reshape(-1)[0]) if x.numel() else default
+    return float(np.asarray(x).reshape(-1)[0])
+
+
+class GraspActor:
+    def __init__(
+        self,
+        actor_id: int,
+        policy_cfg,
+        init_path: str | None,
+        env_cfg,
+        replay,
+        params,
+        explore: bool = True,
+        strategy: str = "ucb",
+        scene_seed: int = 10_000,
+        torch_threads: int = 1,
+        policy_step: int = 0,
+    ):
+        torch.set_num_threads(torch_threads)
+        self.actor_id, self.replay, self.params = actor_id, replay, params
+        self.explore, self.strategy = explore, strategy
+        self.scene_seed_base = scene_seed + 100_000 * actor_id
+        self.policy = build_ensemble(policy_cfg, init_path, device="cpu").eval()
+        self.preprocessor, self.postprocessor = make_processors(self.policy.config, init_path)
+        self.env = make_grasp_env(env_cfg)
+        self.version = 0
+        self.policy_step = int(policy_step)
+        self.wait_s = 0.0
+        self.act_s = 0.0
+        self.errors = 0
+
+    def _pull_weights(self) -> None:
+        import ray
+
+        fresh = ray.get(self.params.pull.remote(self.version))
+        if fresh is None:
+            return
+        self.version, states, steps = fresh
+        for agent, state in states.items():
+            self.policy.load_agent_state_dict(agent, state)
+        self.policy_step = min(steps.values()) if len(steps) == self.policy.config.ensemble_size else self.policy_step
+
+    def _decide(self, maps) -> tuple[np.ndarray | None, dict]:
+        if hasattr(self.policy, "set_online_step"):
+            self.policy.set_online_step(self.policy_step)
+        batch = self.preprocessor(maps.to_policy_batch())
+        with torch.no_grad():
+            action = self.policy.select_action(batch, explore=self.explore)
+        sel = dict(getattr(self.policy, "last_selection", {}) or {})
+        if bool(_scalar(sel.get("no_grasp"), 0.0)):
+            return None, sel
+        action = self.postprocessor(action)
+        return np.asarray(action, dtype=np.float32).reshape(-1)[:5], sel
+
+    def run(self) -> dict:
+        """Act until the replay says the run is over; returns timing and counts."""
+        import ray
+
+        seq = ray.get(self.replay.num_attempts.remote(self.actor_id))
+        bins = ray.get(self.replay.bins_done.remote(self.actor_id))
+        if ray.get(self.replay.pending.remote(self.actor_id)):  # a restart: that scene is gone
+            bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
+        scene = self.scene_seed_base + bins
+        self.env.reset(seed=scene)
+        grasps = empty_resets = 0
+        while True:
+            t0 = time.perf_counter()
+            may_act, over = ray.get(self.replay.may_act.remote())
+            if over:
+                break
+            if not may_act:  # the learners are behind: throttle, do not starve them
+                time.sleep(0.02)
+                self.wait_s += time.perf_counter() - t0
+                continue
+            t1 = time.perf_counter()
+            self._pull_weights()
+            maps = self.env.unwrapped.last_maps
+            action, sel = self._decide(maps)
+            if action is None:  # nothing graspable seen: a new bin
+                bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
+                empty_resets += 1
+                scene = self.scene_seed_base + bins + 7919 * empty_resets
+                self.env.reset(seed=scene)
+                continue
+            error = False
+            try:
+                _, reward, terminated, truncated, info = self.env.step(action)
+                success = bool(info.get("grasp_success", reward > 0))
+                remaining = int(info.get("objects_remaining", -1))
+            except Exception:
+                logger.error("Actor %d: grasp %d raised; counted as failed, scene reset\n%s", self.actor_id, seq, traceback.format_exc())
+                error, success, remaining, terminated, truncated = True, False, -1, False, True
+                self.errors += 1
+            pixel = sel.get("pixel")
+            pixel = (0, 0) if pixel is None else np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64)
+            attempt = GraspAttempt(
+                maps=maps,
+                action=action,
+                success=success,
+                pixel=pixel,
+                q=_scalar(sel.get("q")),
+                uncertainty=_scalar(sel.get("uncertainty")),
+                ucb_ratio=_scalar(sel.get("delta"), 0.0),
+                explore=self.explore,
+                policy_step=self.policy_step,
+                error=error,
+                objects_remaining=remaining,
+                done=bool(terminated or truncated),
+                scene_seed=scene,
+                task=f"pick the objects out of the bin ({self.strategy})",
+            )
+            ray.get(self.replay.add.remote(self.actor_id, seq, attempt))
+            seq += 1
+            grasps += 1
+            if terminated or truncated:
+                bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
+                scene = self.scene_seed_base + bins
+                self.env.reset(seed=scene)
+            self.act_s += time.perf_counter() - t1
+        ray.get(self.replay.end_bin.remote(self.actor_id, bins))
+        return {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}
+
+
+def make_grasp_actor(num_cpus: float = 0.5, **kwargs):
+    import ray
+
+    return ray.remote(max_restarts=-1, max_task_retries=0)(GraspActor).options(num_cpus=num_cpus).remote(**kwargs)
+

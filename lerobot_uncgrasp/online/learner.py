@@ -1,0 +1,140 @@
+"""A learner: trains one ensemble agent on its own bootstrap view of the replay.
+
+One Ray actor per agent (`make_learner_actor`), restartable: a learner that dies is started again
+by Ray and continues from the newest weights it had published (or the last checkpoint).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lerobot_uncgrasp.constants import OBS_COLOR
+from lerobot_uncgrasp.online.policies import build_agent, build_ensemble, cpu_state, make_processors
+
+logger = logging.getLogger(__name__)
+
+
+class Learner:
+    def __init__(
+        self,
+        agent: int,
+        policy_cfg,
+        init_path: str | None,
+        replay,
+        params,
+        batch_size: int = 12,
+        sync_every: int = 10,
+        checkpoint_every: int = 500,
+        start_step: int = 0,
+        optimizer_state_path: str | None = None,
+        offline_dataset: dict | None = None,
+        offline_fraction: float = 0.0,
+        device: str = "cpu",
+        torch_threads: int = 1,
+        seed: int = 0,
+    ):
+        import ray
+
+        torch.set_num_threads(torch_threads)
+        self.agent, self.replay, self.params = agent, replay, params
+        self.batch_size, self.sync_every, self.checkpoint_every = batch_size, sync_every, checkpoint_every
+        self.device = device
+        self.restarted = False
+        ensemble = build_ensemble(policy_cfg, init_path, device="cpu")
+        self.policy = build_agent(policy_cfg, ensemble, agent, device=device)
+        del ensemble
+        self.preprocessor, _ = make_processors(self.policy.config, init_path)
+        self.optimizer = self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
+        self.grad_clip = float(getattr(self.policy.config, "grad_clip_norm", 0.0) or 0.0)
+        self.step = int(start_step)
+        latest = ray.get(params.latest.remote(agent))
+        if latest is not None and latest[0] > self.step:
+            # Ray restarted this learner mid-run: continue from the weights it last published.
+            self.step = latest[0]
+            self.policy.load_agent_state_dict(0, latest[1])
+            self.restarted = True
+            logger.warning("Learner %d restarted at step %d (fresh optimizer state)", agent, self.step)
+        elif optimizer_state_path is not None and Path(optimizer_state_path).is_dir():
+            from lerobot.optim.optimizers import load_optimizer_state
+
+            self.optimizer = load_optimizer_state(self.optimizer, Path(optimizer_state_path))
+        self.offline = None
+        self.offline_fraction = offline_fraction
+        if offline_dataset and offline_fraction > 0:
+            from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+            self.offline = LeRobotDataset(offline_dataset.get("repo_id") or "local/offline", root=offline_dataset.get("root"))
+        self.rng = np.random.default_rng([seed, agent, self.step])
+        self.wait_s = 0.0
+        self.train_s = 0.0
+        self.last_info: dict = {}
+
+    def _transition_batch(self, batch: dict) -> dict:
+        out = {k: torch.from_numpy(v) for k, v in batch.items()}
+        out[OBS_COLOR] = out[OBS_COLOR].float().div_(255.0)
+        return out
+
+    def _offline_batch(self) -> dict:
+        idx = self.rng.integers(0, len(self.offline), size=self.batch_size)
+        items = [self.offline[int(i)] for i in idx]
+        return {k: torch.stack([it[k] for it in items]) for k in items[0] if isinstance(items[0][k], torch.Tensor)}
+
+    def train_step(self, batch: dict) -> dict:
+        self.policy.train()
+        batch = self.preprocessor(batch)
+        loss, info = self.policy.forward(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.grad_clip)
+        self.optimizer.step()
+        info = {k: float(v) for k, v in (info or {}).items() if isinstance(v, (int, float)) or (isinstance(v, torch.Tensor) and v.numel() == 1)}
+        info["loss"] = float(loss.detach())
+        return info
+
+    def run(self, target_steps: int) -> dict:
+        """Train until `target_steps`, keeping the replay's ratio of steps per grasp."""
+        import ray
+
+        while self.step < target_steps:
+            use_offline = self.offline is not None and self.rng.random() < self.offline_fraction
+            t0 = time.perf_counter()
+            batch, grasps = ray.get(self.replay.sample.remote(self.agent, self.batch_size, self.step))
+            if batch is None:  # ahead of the ratio (or nothing collected yet): wait for grasps
+                time.sleep(0.02)
+                self.wait_s += time.perf_counter() - t0
+                continue
+            batch = self._offline_batch() if use_offline else self._transition_batch(batch)
+            t1 = time.perf_counter()
+            self.last_info = self.train_step(batch)
+            self.train_s += time.perf_counter() - t1
+            self.step += 1
+            self.last_info.update(step=self.step, wait_s=self.wait_s, train_s=self.train_s)
+            if self.step % self.sync_every == 0 or self.step == target_steps:
+                self.params.push.remote(self.agent, self.step, cpu_state(self.policy.agent_state_dict(0)), self.last_info)
+            if self.step % self.checkpoint_every == 0 or self.step == target_steps:
+                ray.get(
+                    self.params.deposit_snapshot.remote(
+                        self.agent, self.step, cpu_state(self.policy.agent_state_dict(0)), self.optimizer.state_dict()
+                    )
+                )
+        self.replay.report_learner_step.remote(self.agent, self.step)
+        return {"agent": self.agent, "step": self.step, "wait_s": self.wait_s, "train_s": self.train_s, **self.last_info}
+
+    def get_step(self) -> int:
+        return self.step
+
+
+def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, **kwargs):
+    import ray
+
+    return (
+        ray.remote(max_restarts=-1, max_task_retries=0)(Learner)
+        .options(num_gpus=num_gpus, num_cpus=num_cpus)
+        .remote(**kwargs)
+    )

@@ -1,0 +1,191 @@
+"""The shared replay: every grasp attempt, in memory for sampling and on disk for safety.
+
+Persistence is one grasp-episode LeRobotDataset per actor (`<root>/actor_<k>`, written through
+`GraspEpisodeWriter`, so a killed process loses at most the attempt in flight); the in-memory copy
+is rebuilt from those datasets and their journals when the replay (re)starts.
+
+The replay is also where the pace is kept, since both sides talk to it: a learner may take a step
+while its step count is below `train_ratio` x grasps, and actors may act while the grasps are at
+most `max_lead_grasps` ahead of what the slowest learner has consumed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_COLOR, OBS_HEIGHT, OBS_MASK, REWARD
+from lerobot_uncgrasp.episodes import GraspAttempt, GraspEpisodeWriter, read_attempts
+
+logger = logging.getLogger(__name__)
+
+
+def bootstrap_weights(indices: np.ndarray, agent: int, kind: str, seed: int) -> np.ndarray:
+    """Per-transition weights of one agent's bootstrap view; deterministic in (seed, agent, index),
+    so a restarted learner or replay sees the same view."""
+    if kind == "none":
+        return np.ones(len(indices))
+    out = np.empty(len(indices))
+    for n, i in enumerate(indices):
+        rng = np.random.default_rng([seed, agent, int(i)])
+        out[n] = rng.poisson(1.0) if kind == "poisson" else 2.0 * rng.integers(0, 2)
+    return out
+
+
+class Replay:
+    """Transitions of grasp attempts. Run as a Ray actor (`ReplayActor`) or in process (tests)."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        grid_shape: tuple[int, int],
+        num_actors: int = 1,
+        num_agents: int = 1,
+        train_ratio: float = 6.0,
+        max_lead_grasps: int = 2,
+        max_grasps: int | None = None,
+        bootstrap: str = "poisson",
+        seed: int = 0,
+        repo_id_prefix: str = "local/uncgrasp_replay",
+    ):
+        self.root = Path(root)
+        self.grid_shape = tuple(grid_shape)
+        self.num_agents = num_agents
+        self.train_ratio = float(train_ratio)
+        self.max_lead_grasps = int(max_lead_grasps)
+        self.max_grasps = max_grasps
+        self.bootstrap = bootstrap
+        self.seed = seed
+        self.learner_steps = dict.fromkeys(range(num_agents), 0)
+        self.learners_active = num_agents > 0
+        self.stopped = False
+        self._color, self._height, self._mask = [], [], []
+        self._action, self._pixel, self._reward = [], [], []
+        self._weights = np.zeros((num_agents, 0))
+        self._recent = deque(maxlen=50)
+        self._errors = 0
+        self.writers: dict[int, GraspEpisodeWriter] = {}
+        for k in range(num_actors):
+            path = self.root / f"actor_{k:02d}"
+            self.writers[k] = GraspEpisodeWriter(path, repo_id=f"{repo_id_prefix}_{k:02d}", grid_shape=self.grid_shape)
+            for attempt in read_attempts(self.writers[k]):
+                self._append(attempt)
+        if self.size:
+            logger.info("Replay restored %d attempts from %s", self.size, self.root)
+
+    # -- writing ---------------------------------------------------------------------------
+
+    def _append(self, a: GraspAttempt) -> None:
+        self._color.append(np.ascontiguousarray(a.maps.color.transpose(2, 0, 1)))  # (3, H, W) uint8
+        self._height.append(a.maps.height.astype(np.float32)[None])
+        self._mask.append(a.maps.mask.astype(np.float32)[None])
+        self._action.append(np.asarray(a.action, dtype=np.float32))
+        self._pixel.append(np.asarray(a.pixel, dtype=np.int64))
+        self._reward.append(np.float32(1.0 if a.success else 0.0))
+        self._recent.append(bool(a.success))
+        self._errors += int(a.error)
+        i = len(self._reward) - 1
+        w = np.array([bootstrap_weights(np.array([i]), j, self.bootstrap, self.seed)[0] for j in range(self.num_agents)])
+        self._weights = np.concatenate([self._weights, w[:, None]], axis=1)
+
+    def add(self, actor_id: int, seq: int, attempt: GraspAttempt) -> int:
+        """Record the actor's attempt number `seq` durably; returns the grasps in the replay.
+
+        Idempotent in `seq`, so Ray may retry it after a replay restart without duplicating."""
+        writer = self.writers[actor_id]
+        if seq < writer.num_attempts:
+            return self.size
+        if seq != writer.num_attempts:
+            raise ValueError(f"Actor {actor_id} sent attempt {seq}, the replay expected {writer.num_attempts}")
+        writer.add_attempt(attempt)
+        self._append(attempt)
+        return self.size
+
+    def num_attempts(self, actor_id: int) -> int:
+        return self.writers[actor_id].num_attempts
+
+    def end_bin(self, actor_id: int, bins_before: int) -> int:
+        """Close the actor's bin in flight (it becomes a LeRobot episode); idempotent in
+        `bins_before` (the bins the actor had seen done). Returns the bins done."""
+        writer = self.writers[actor_id]
+        if writer.num_episodes == bins_before:
+            writer.end_episode()
+        return writer.num_episodes
+
+    def bins_done(self, actor_id: int) -> int:
+        return self.writers[actor_id].num_episodes
+
+    def pending(self, actor_id: int) -> int:
+        return len(self.writers[actor_id].pending_attempts)
+
+    # -- pacing ----------------------------------------------------------------------------
+
+    @property
+    def size(self) -> int:
+        return len(self._reward)
+
+    def may_act(self) -> tuple[bool, bool]:
+        """(an actor may run a grasp now, the run is over)."""
+        over = self.stopped or (self.max_grasps is not None and self.size >= self.max_grasps)
+        if over or not self.learners_active:
+            return (not over), over
+        slowest = min(self.learner_steps.values())
+        return self.size < slowest / self.train_ratio + self.max_lead_grasps, False
+
+    def report_learner_step(self, agent: int, step: int) -> None:
+        self.learner_steps[agent] = int(step)
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    # -- sampling --------------------------------------------------------------------------
+
+    def sample(self, agent: int, batch_size: int, learner_step: int) -> tuple[dict | None, int]:
+        """A batch from `agent`'s bootstrap view if its next step keeps the ratio, else None.
+
+        Returns (batch, grasps): batch holds color (B, 3, H, W) uint8, height/mask (B, 1, H, W),
+        action (B, 5), grasp.pixel (B, 2) int64, next.reward (B, 1).
+        """
+        self.learner_steps[agent] = int(learner_step)
+        n = self.size
+        if n == 0 or learner_step >= self.train_ratio * n:
+            return None, n
+        w = self._weights[agent, :n]
+        p = w / w.sum() if w.sum() > 0 else np.full(n, 1.0 / n)
+        rng = np.random.default_rng([self.seed, agent, int(learner_step), 7])
+        idx = rng.choice(n, size=batch_size, replace=True, p=p)
+        batch = {
+            OBS_COLOR: np.stack([self._color[i] for i in idx]),
+            OBS_HEIGHT: np.stack([self._height[i] for i in idx]),
+            OBS_MASK: np.stack([self._mask[i] for i in idx]),
+            ACTION: np.stack([self._action[i] for i in idx]),
+            GRASP_PIXEL: np.stack([self._pixel[i] for i in idx]),
+            REWARD: np.array([[self._reward[i]] for i in idx], dtype=np.float32),
+        }
+        return batch, n
+
+    def stats(self) -> dict:
+        return {
+            "grasps": self.size,
+            "successes": int(sum(self._reward)),
+            "recent_success_rate": float(np.mean(self._recent)) if self._recent else float("nan"),
+            "errors": self._errors,
+            "learner_steps": dict(self.learner_steps),
+            "bins": sum(w.num_episodes for w in self.writers.values()),
+            "time": time.time(),
+        }
+
+    def close(self) -> None:
+        for k in self.writers:
+            self.writers[k].end_episode()
+
+
+def make_replay_actor(**kwargs):
+    """The Replay as a restartable Ray actor (it reloads from disk when restarted)."""
+    import ray
+
+    return ray.remote(max_restarts=-1, max_task_retries=-1, num_cpus=0)(Replay).remote(**kwargs)

@@ -1,0 +1,271 @@
+"""`uncgrasp-online`: Ape-X-style online grasp learning on Ray.
+
+    uncgrasp-online --config_path=configs/online_mv_ucb_epistemic_cosine.json \
+        --policy.path=outputs/offline_mv/checkpoints/last/pretrained_model --output_dir=outputs/online_mv
+
+Actors (one per twin or cell) act with the ensemble and append every attempt to the replay; one
+learner per ensemble agent trains on its own bootstrap view at `train_ratio` steps per grasp; a
+parameter buffer carries weights from the learners to the actors every `sync_every` updates; this
+driver writes a LeRobot checkpoint every `checkpoint_every` learner steps and shows a live line.
+Rerunning the same command resumes from `checkpoints/last` with the replay intact.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+from lerobot.configs import parser
+
+from lerobot_uncgrasp.online.actor import make_grasp_actor
+from lerobot_uncgrasp.online.checkpoint import last_checkpoint, save_online_checkpoint
+from lerobot_uncgrasp.online.config import OnlineConfig
+from lerobot_uncgrasp.online.learner import make_learner_actor
+from lerobot_uncgrasp.online.parameters import make_parameter_buffer_actor
+from lerobot_uncgrasp.online.policies import build_ensemble, make_processors, online_policy_config
+from lerobot_uncgrasp.online.replay import make_replay_actor
+from lerobot_uncgrasp.uncertainty import ucb_delta
+
+logger = logging.getLogger(__name__)
+
+
+def _start_ray(cfg: OnlineConfig) -> bool:
+    """Join `ray_address`, or start a small local instance; returns whether we started it."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads)}}
+    if cfg.ray_address:
+        ray.init(address=cfg.ray_address, runtime_env=env, log_to_driver=True)
+    else:
+        ray.init(num_cpus=cfg.num_cpus, include_dashboard=False, runtime_env=env, log_to_driver=True, configure_logging=False)
+    return True
+
+
+def _learner_resources(cfg: OnlineConfig, num_agents: int) -> tuple[float, str]:
+    import ray
+
+    if cfg.learner_device == "cpu":
+        return 0.0, "cpu"
+    gpus = ray.cluster_resources().get("GPU", 0.0)
+    if gpus >= 1 or (cfg.learner_device == "cuda" and gpus > 0):
+        return min(1.0, gpus / num_agents), "cuda"
+    if cfg.learner_device == "cuda":
+        raise RuntimeError("learner_device=cuda but the Ray cluster has no GPU")
+    return 0.0, "cpu"
+
+
+class _Logger:
+    """metrics.jsonl always; TensorBoard when asked for (needs the `tensorboard` package)."""
+
+    def __init__(self, output_dir: Path, tensorboard: bool):
+        self.path = output_dir / "metrics.jsonl"
+        self.tb = None
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError as e:
+                raise ImportError("tensorboard=true needs the tensorboard package: pip install tensorboard") from e
+            self.tb = SummaryWriter(str(output_dir / "tensorboard"))
+
+    def log(self, step: int, values: dict) -> None:
+        with open(self.path, "a") as f:
+            f.write(json.dumps({"step": step, **values}) + "\n")
+        if self.tb is not None:
+            for k, v in values.items():
+                if isinstance(v, (int, float)) and math.isfinite(v):
+                    self.tb.add_scalar(k, v, step)
+
+
+def run_online(cfg: OnlineConfig) -> dict:
+    """Run (or resume) one online experiment; returns the summary also written to online_summary.json."""
+    import ray
+    from ray.exceptions import RayActorError
+
+    cfg.validate()
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    policy_cfg = online_policy_config(cfg)
+    N = policy_cfg.ensemble_size
+    resume = last_checkpoint(out)
+    start_step, init_path, optimizer_dirs = 0, cfg.policy.pretrained_path, {}
+    if resume is not None:
+        start_step, ckpt = resume
+        init_path = ckpt / "pretrained_model"
+        optimizer_dirs = {j: ckpt / "training_state" / f"learner_{j}" for j in range(N)}
+        logger.info("Resuming from %s (learner step %d)", ckpt, start_step)
+    if cfg.learns and start_step >= cfg.online_steps:
+        logger.info("%s already finished %d online steps", out, start_step)
+        summary_path = out / "online_summary.json"
+        return json.loads(summary_path.read_text()) if summary_path.exists() else {"step": start_step}
+    init_path = str(init_path) if init_path is not None else None
+
+    started_ray = _start_ray(cfg)
+    try:
+        ensemble = build_ensemble(policy_cfg, init_path)  # the driver's copy, for checkpoints
+        preprocessor, postprocessor = make_processors(ensemble.config, init_path)
+        grid_shape = (policy_cfg.map_height, policy_cfg.map_width)
+        replay = make_replay_actor(
+            root=str(out / "replay"),
+            grid_shape=grid_shape,
+            num_actors=cfg.num_actors,
+            num_agents=N if cfg.learns else 0,
+            train_ratio=cfg.train_ratio,
+            max_lead_grasps=cfg.max_lead_grasps,
+            max_grasps=cfg.max_grasps,
+            bootstrap=cfg.bootstrap,
+            seed=cfg.seed,
+        )
+        params = make_parameter_buffer_actor(N)
+        grasps_at_start = ray.get(replay.stats.remote())["grasps"]
+        for j in range(N):  # the replay paces actors by the learners' steps: tell it where they start
+            replay.report_learner_step.remote(j, start_step)
+
+        learners, learner_runs = {}, {}
+        if cfg.learns:
+            num_gpus, device = _learner_resources(cfg, N)
+            offline = {"repo_id": cfg.offline_dataset_repo_id, "root": cfg.offline_dataset_root}
+            for j in range(N):
+                learners[j] = make_learner_actor(
+                    num_gpus=num_gpus,
+                    num_cpus=0.5 if num_gpus == 0 else 0.0,
+                    agent=j,
+                    policy_cfg=policy_cfg,
+                    init_path=init_path,
+                    replay=replay,
+                    params=params,
+                    batch_size=cfg.batch_size,
+                    sync_every=cfg.sync_every,
+                    checkpoint_every=cfg.checkpoint_every,
+                    start_step=start_step,
+                    optimizer_state_path=str(optimizer_dirs[j]) if j in optimizer_dirs else None,
+                    offline_dataset=offline,
+                    offline_fraction=cfg.offline_fraction,
+                    device=device,
+                    torch_threads=cfg.torch_threads,
+                    seed=cfg.seed,
+                )
+                learner_runs[learners[j].run.remote(cfg.online_steps)] = j
+        actors, actor_runs = {}, {}
+        for k in range(cfg.num_actors):
+            actors[k] = make_grasp_actor(
+                actor_id=k,
+                policy_cfg=policy_cfg,
+                init_path=init_path,
+                env_cfg=cfg.env,
+                replay=replay,
+                params=params,
+                explore=cfg.explore,
+                strategy=cfg.strategy_name(),
+                scene_seed=cfg.scene_seed,
+                torch_threads=cfg.torch_threads,
+                policy_step=start_step,
+            )
+            actor_runs[actors[k].run.remote()] = k
+
+        log = _Logger(out, cfg.tensorboard)
+        results = {"learners": {}, "actors": {}}
+        restarts = {"learners": 0, "actors": 0}
+        t_start = time.time()
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.online_steps if cfg.learns else cfg.max_grasps, initial=start_step if cfg.learns else grasps_at_start,
+                   desc=f"online {cfg.strategy_name()}", disable=not cfg.progress, dynamic_ncols=True)
+        last_checkpoint_step = start_step
+        while learner_runs or actor_runs:
+            done, _ = ray.wait(list(learner_runs) + list(actor_runs), num_returns=1, timeout=cfg.log_every_s)
+            for ref in done:
+                is_learner = ref in learner_runs
+                who = learner_runs.pop(ref) if is_learner else actor_runs.pop(ref)
+                try:
+                    result = ray.get(ref)
+                    results["learners" if is_learner else "actors"][who] = result
+                except RayActorError as e:  # died (killed, OOM, crash): Ray restarts it; run it again
+                    kind = "learners" if is_learner else "actors"
+                    restarts[kind] += 1
+                    logger.warning("%s %d died (%s); restarted, acting continues with the last weights", kind[:-1], who, type(e).__name__)
+                    if is_learner:
+                        learner_runs[learners[who].run.remote(cfg.online_steps)] = who
+                    else:
+                        actor_runs[actors[who].run.remote()] = who
+            if cfg.learns and not learner_runs:
+                replay.stop.remote()  # learners done: the actors finish their grasp and stop
+            # checkpoints the learners have all deposited
+            while (snap := ray.get(params.take_snapshot.remote())) is not None:
+                step, per_agent = snap
+                for j, (state, _) in per_agent.items():
+                    ensemble.load_agent_state_dict(j, state)
+                stats = ray.get(replay.stats.remote())
+                save_online_checkpoint(out, step, cfg.online_steps, cfg, ensemble, preprocessor, postprocessor,
+                                       {j: o for j, (_, o) in per_agent.items()}, {"grasps": stats["grasps"]})
+                last_checkpoint_step = max(last_checkpoint_step, step)
+            stats = ray.get(replay.stats.remote())
+            pstatus = ray.get(params.status.remote())
+            steps = list(stats["learner_steps"].values()) or [0]
+            slowest = min(steps)
+            new_grasps = stats["grasps"] - grasps_at_start
+            values = {
+                "grasps": stats["grasps"],
+                "ratio": (sum(steps) / len(steps) - start_step) / new_grasps if cfg.learns and new_grasps else float("nan"),
+                "success_rate": stats["recent_success_rate"],
+                "delta": ucb_delta(cfg.ucb_schedule, cfg.ucb_ratio, slowest, cfg.online_steps) if cfg.strategy == "ucb" else 0.0,
+                "errors": stats["errors"],
+            }
+            losses = [i.get("loss") for i in pstatus["infos"].values() if "loss" in i]
+            if losses:
+                values["loss"] = sum(losses) / len(losses)
+            log.log(slowest, {**values, "time": time.time() - t_start})
+            bar.n = slowest if cfg.learns else stats["grasps"]
+            bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in values.items()}, refresh=True)
+        bar.close()
+
+        stats = ray.get(replay.stats.remote())
+        ray.get(replay.close.remote())
+        wall = time.time() - t_start
+        new_grasps = stats["grasps"] - grasps_at_start
+        learner_steps = [r.get("step", start_step) - start_step for r in results["learners"].values()]
+        summary = {
+            "strategy": cfg.strategy_name(),
+            "grasps": stats["grasps"],
+            "grasps_this_session": new_grasps,
+            "successes": stats["successes"],
+            "grasp_success_rate": stats["successes"] / stats["grasps"] if stats["grasps"] else float("nan"),
+            "errors": stats["errors"],
+            "learner_step": last_checkpoint_step,
+            "wall_s": wall,
+            "grasps_per_minute": 60.0 * new_grasps / wall if wall > 0 else float("nan"),
+            "achieved_ratio": (sum(learner_steps) / len(learner_steps)) / new_grasps if learner_steps and new_grasps else float("nan"),
+            "actor_wait_s": sum(r.get("wait_s", 0.0) for r in results["actors"].values()),
+            "actor_act_s": sum(r.get("act_s", 0.0) for r in results["actors"].values()),
+            "learner_wait_s": sum(r.get("wait_s", 0.0) for r in results["learners"].values()),
+            "learner_train_s": sum(r.get("train_s", 0.0) for r in results["learners"].values()),
+            "restarts": restarts,
+            "num_actors": cfg.num_actors,
+            "ensemble_size": N,
+        }
+        (out / "online_summary.json").write_text(json.dumps(summary, indent=2))
+        logger.info("Online run done: %s", summary)
+        return summary
+    finally:
+        if started_ray:
+            ray.shutdown()
+
+
+@parser.wrap()
+def online_main(cfg: OnlineConfig) -> dict:
+    return run_online(cfg)
+
+
+def main() -> None:
+    from lerobot.utils.utils import init_logging
+
+    init_logging()
+    online_main()
+
+
+if __name__ == "__main__":
+    main()

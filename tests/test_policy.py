@@ -1,0 +1,390 @@
+"""The uncgrasp policy: config checks, maps, grasp selection, losses, processors, save/load, agent exchange."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from lerobot_uncgrasp.cell import cell_dir
+from lerobot_uncgrasp.constants import (
+    ACTION,
+    GRASP_PIXEL,
+    OBS_COLOR,
+    OBS_HEIGHT,
+    OBS_MASK,
+    REWARD,
+    TARGET_ACTION,
+    TARGET_MASK,
+    TARGET_Q,
+)
+from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
+from lerobot_uncgrasp.uncertainty import mv_uncertainty, qr_uncertainty, ucb_delta
+from lerobot_uncgrasp.workspace import WorkspaceGrid
+
+H, W = 24, 32  # square cells on the default 0.40 x 0.30 m workspace
+SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
+
+
+def make_policy(**overrides) -> UncGraspPolicy:
+    return UncGraspPolicy(UncGraspConfig(**{**SMALL, **overrides})).eval()
+
+
+def random_maps(B=2, valid=None):
+    g = torch.Generator().manual_seed(1)
+    mask = torch.ones(B, 1, H, W) if valid is None else valid.float().reshape(B, 1, H, W)
+    return {
+        OBS_COLOR: torch.rand(B, 3, H, W, generator=g),
+        OBS_HEIGHT: torch.rand(B, 1, H, W, generator=g) * 0.1 * mask,
+        OBS_MASK: mask,
+    }
+
+
+def dense_batch(B=2):
+    batch = random_maps(B)
+    batch[TARGET_Q] = torch.rand(B, H, W)
+    batch[TARGET_ACTION] = (torch.rand(B, 2, H, W) - 0.5) * 0.4
+    batch[TARGET_MASK] = torch.ones(B, H, W)
+    return batch
+
+
+# ---------------------------------------------------------------- config
+
+
+def test_config_defaults_match_the_cell_and_describe_features():
+    cfg = UncGraspConfig(device="cpu")
+    cell = json.loads((cell_dir() / "cell.json").read_text())
+    assert cfg.grid == WorkspaceGrid(**cell["workspace"])
+    assert cfg.max_tilt == cell["max_tilt"]
+    assert (cfg.critic, cfg.ensemble_size, cfg.num_quantiles, cfg.ucb_ratio) == ("mv", 3, 10, 1.0)
+    assert cfg.actor_lr == cfg.critic_lr == 1e-4
+    assert {k: tuple(f.shape) for k, f in cfg.input_features.items()} == {
+        OBS_COLOR: (3, 96, 128), OBS_HEIGHT: (1, 96, 128), OBS_MASK: (1, 96, 128)
+    }
+    assert tuple(cfg.output_features[ACTION].shape) == (5,)
+    assert cfg.type == "uncgrasp"
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (dict(critic="gauss"), "critic must be one of"),
+        (dict(exploration="eps"), "exploration must be one of"),
+        (dict(uncertainty="both"), "uncertainty must be one of"),
+        (dict(ucb_schedule="linear"), "ucb_schedule must be one of"),
+        (dict(critic="qr", num_quantiles=1), "num_quantiles >= 2"),
+        (dict(map_height=24, map_width=24), "square"),
+        (dict(ensemble_size=0), "ensemble_size"),
+        (dict(ucb_schedule="cosine", ucb_schedule_steps=0), "ucb_schedule_steps"),
+        (dict(log_std_min=1.0, log_std_max=0.0), "log_std_min"),
+        (dict(bootstrap="jackknife"), "bootstrap must be one of"),
+    ],
+)
+def test_contradicting_config_fields_raise(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        UncGraspConfig(**{**SMALL, **overrides})
+
+
+def test_dataset_features_keep_only_the_map_keys_and_adopt_the_map_size():
+    cfg = UncGraspConfig(device="cpu")
+    features = {
+        OBS_COLOR: {"dtype": "image", "shape": (H, W, 3), "names": ["height", "width", "channels"]},
+        OBS_HEIGHT: {"dtype": "float32", "shape": (1, H, W), "names": None},
+        OBS_MASK: {"dtype": "float32", "shape": (H, W), "names": None},
+        "observation.images.camera_color": {"dtype": "image", "shape": (48, 64, 3), "names": ["height", "width", "channels"]},
+        "observation.camera_depth": {"dtype": "float32", "shape": (48, 64), "names": None},
+        TARGET_Q: {"dtype": "float32", "shape": (H, W), "names": None},
+        ACTION: {"dtype": "float32", "shape": (5,), "names": None},
+    }
+    cfg.set_dataset_feature_metadata(features)
+    assert (cfg.map_height, cfg.map_width) == (H, W)
+    assert sorted(cfg.input_features) == sorted([OBS_COLOR, OBS_HEIGHT, OBS_MASK])
+    assert tuple(cfg.input_features[OBS_COLOR].shape) == (3, H, W)
+    del features[OBS_MASK]
+    with pytest.raises(ValueError, match="observation.valid_mask"):
+        UncGraspConfig(device="cpu").set_dataset_feature_metadata(features)
+
+
+def test_mismatched_input_features_are_a_clear_error():
+    cfg = UncGraspConfig(**SMALL)
+    cfg.input_features = UncGraspConfig(device="cpu").input_features  # 96x128 features, 24x32 map
+    with pytest.raises(ValueError, match="map_height"):
+        UncGraspPolicy(cfg)
+
+
+# ---------------------------------------------------------------- maps
+
+
+@pytest.mark.parametrize("critic", ["mv", "qr"])
+def test_predict_maps_shapes_and_formulas(critic):
+    policy = make_policy(critic=critic, num_quantiles=4)
+    with torch.no_grad():
+        maps = policy.predict_maps(random_maps(B=2))
+    N = policy.config.ensemble_size
+    for key in ("q", "v_epistemic", "v_aleatoric", "v_total", "q_ucb"):
+        assert maps[key].shape == (2, H, W), key
+    assert maps["action_map"].shape == (2, 2, H, W)
+    assert maps["member_q"].shape == (2, N, H, W)
+    if critic == "mv":
+        assert maps["member_var"].shape == (2, N, H, W)
+        expected = mv_uncertainty(maps["member_q"], maps["member_var"])
+    else:
+        assert maps["member_quantiles"].shape == (2, N, 4, H, W)
+        assert "member_var" not in maps
+        expected = qr_uncertainty(maps["member_quantiles"])
+    for key, value in expected.items():
+        torch.testing.assert_close(maps[key], value)
+    torch.testing.assert_close(maps["q_ucb"], maps["q"] + policy.ucb_delta * maps["v_epistemic"])
+    assert maps["action_map"].abs().max() <= policy.config.max_tilt
+    # Agents start from different initialisations, so they disagree.
+    assert maps["v_epistemic"].mean() > 0
+
+
+def test_default_policy_acts_on_a_batch_built_from_its_features():
+    cfg = UncGraspConfig(device="cpu")
+    policy = UncGraspPolicy(cfg).eval()
+    batch = {k: torch.rand(1, *f.shape) for k, f in cfg.input_features.items()}
+    batch[OBS_MASK] = torch.ones_like(batch[OBS_MASK])
+    action = policy.select_action(batch)
+    assert action.shape == (1, 5) and torch.isfinite(action).all()
+
+
+# ---------------------------------------------------------------- selection
+
+
+@pytest.mark.parametrize("mode", ["greedy", "ucb", "sac"])
+def test_masked_pixels_are_never_chosen(mode):
+    policy = make_policy(exploration="sac" if mode == "sac" else "ucb")
+    g = torch.Generator().manual_seed(3)
+    for _ in range(5):
+        valid = torch.rand(4, H, W, generator=g) < 0.05
+        valid[:, 0, 0] = True  # at least one valid pixel each
+        batch = random_maps(B=4, valid=valid)
+        action = policy.select_action(batch, explore=mode != "greedy")
+        sel = policy.last_selection
+        rows, cols = sel["pixel"].unbind(1)
+        assert valid[torch.arange(4), rows, cols].all()
+        assert not sel["no_grasp"].any()
+        x, y = policy.grid.pixel_to_xy(rows.float(), cols.float())
+        torch.testing.assert_close(action[:, 0], x)
+        torch.testing.assert_close(action[:, 1], y)
+        torch.testing.assert_close(action[:, 2], policy.grid.floor_z + batch[OBS_HEIGHT][torch.arange(4), 0, rows, cols])
+        assert (action[:, 3:].abs() <= policy.config.max_tilt).all()
+
+
+def test_greedy_and_ucb_pick_the_argmax_of_their_maps():
+    policy = make_policy(exploration="ucb", uncertainty="epistemic", ucb_ratio=50.0)
+    batch = random_maps(B=3)
+    with torch.no_grad():
+        maps = policy.predict_maps(batch)
+    policy.select_action(batch, explore=False)
+    greedy = policy.last_selection
+    assert greedy["delta"] == 0.0
+    assert (greedy["pixel"][:, 0] * W + greedy["pixel"][:, 1] == maps["q"].reshape(3, -1).argmax(1)).all()
+    torch.testing.assert_close(greedy["q"], maps["q"].reshape(3, -1).max(1).values)
+    policy.explore = True  # the attribute drives select_action when explore=None
+    policy.select_action(batch)
+    sel = policy.last_selection
+    assert sel["delta"] == 50.0
+    assert (sel["pixel"][:, 0] * W + sel["pixel"][:, 1] == maps["q_ucb"].reshape(3, -1).argmax(1)).all()
+    flat = sel["pixel"][:, 0] * W + sel["pixel"][:, 1]
+    torch.testing.assert_close(sel["uncertainty"], maps["v_epistemic"].reshape(3, -1).gather(1, flat[:, None])[:, 0])
+
+
+def test_cosine_schedule_follows_the_online_step():
+    policy = make_policy(exploration="ucb", ucb_schedule="cosine", ucb_schedule_steps=100, ucb_ratio=1.0)
+    batch = random_maps(B=1)
+    deltas = []
+    for step in (0, 50, 100, 200):
+        policy.set_online_step(step)
+        policy.select_action(batch, explore=True)
+        deltas.append(policy.last_selection["delta"])
+    assert deltas == pytest.approx([ucb_delta("cosine", 1.0, s, 100) for s in (0, 50, 100, 200)])
+    assert deltas[0] == pytest.approx(1.0) and deltas[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_nan_and_all_invalid_depth_give_no_grasp_not_a_crash():
+    policy = make_policy()
+    batch = random_maps(B=3)
+    batch[OBS_HEIGHT][0] = torch.nan  # sample 0: no depth at all (mask still says 1)
+    batch[OBS_MASK][1] = 0.0  # sample 1: everything masked
+    batch[OBS_HEIGHT][2, 0, :, : W // 2] = torch.inf  # sample 2: half the map without depth
+    action = policy.select_action(batch)
+    sel = policy.last_selection
+    assert sel["no_grasp"].tolist() == [True, True, False]
+    assert torch.isnan(action[:2]).all() and torch.isfinite(action[2]).all()
+    assert sel["pixel"][2, 1] >= W // 2
+    assert (sel["pixel"][:2] == -1).all() and torch.isnan(sel["q"][:2]).all()
+
+
+def test_bad_input_shapes_name_the_problem():
+    policy = make_policy()
+    batch = random_maps(B=1)
+    with pytest.raises(ValueError, match=OBS_COLOR):
+        policy.select_action({**batch, OBS_COLOR: torch.rand(1, 4, H, W)})
+    with pytest.raises(ValueError, match=OBS_HEIGHT):
+        policy.select_action({**batch, OBS_HEIGHT: torch.rand(1, 1, H + 1, W)})
+    with pytest.raises(ValueError, match=OBS_MASK):
+        policy.select_action({OBS_COLOR: batch[OBS_COLOR], OBS_HEIGHT: batch[OBS_HEIGHT]})
+    with pytest.raises(ValueError, match="dense targets"):
+        policy.forward(batch)
+
+
+# ---------------------------------------------------------------- losses and training API
+
+
+@pytest.mark.parametrize("critic", ["mv", "qr"])
+@pytest.mark.parametrize("exploration", ["ucb", "sac"])
+def test_forward_on_dense_targets_and_transitions(critic, exploration):
+    policy = make_policy(critic=critic, exploration=exploration, num_quantiles=3, learn_temperature=exploration == "sac").train()
+    batch = dense_batch(B=2)
+    batch[GRASP_PIXEL] = torch.tensor([[3, 4], [10, 20]])
+    batch[ACTION] = torch.tensor([[0.4, 0.0, 0.02, 0.1, -0.1], [0.5, 0.05, 0.0, 0.0, 0.2]])
+    batch[REWARD] = torch.tensor([[1.0], [0.0]])
+    loss, logs = policy.forward(batch)
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    assert {"critic_dense_loss", "critic_grasp_loss", "actor_loss", "bc_loss", "loss"} <= set(logs)
+    assert all(isinstance(v, float) for v in logs.values())
+    loss.backward()
+    for name, p in policy.named_parameters():
+        if p.requires_grad:
+            assert p.grad is not None and torch.isfinite(p.grad).all(), name
+    per_sample, _ = policy.forward(batch, reduction="none")
+    assert per_sample.shape == (2,)
+
+
+def test_transition_critic_is_the_critic_map_at_the_executed_pixel():
+    policy = make_policy(critic="qr", num_quantiles=3)
+    _, x = policy._inputs(random_maps(B=2))
+    _, critic_emb = policy.model.encode(x)
+    executed = torch.tensor([[0.2, -0.1], [0.0, 0.3]])
+    pixels = torch.tensor([[5, 7], [20, 31]])
+    at = policy.model.critic_at(critic_emb, pixels, executed)
+    filled = executed[:, None, :, None, None].expand(2, 1, 2, H, W)
+    full = policy.model.critic(policy.model.critic_state_features(critic_emb), filled)
+    torch.testing.assert_close(at, full[torch.arange(2), :, :, pixels[:, 0], pixels[:, 1]])
+
+
+def test_bootstrap_weights_give_each_agent_its_own_data():
+    policy = make_policy().train()
+    batch = dense_batch(B=2)
+    batch[BOOTSTRAP_WEIGHTS] = torch.tensor([[1.0, 0.0, 2.0], [1.0, 0.0, 0.0]])
+    loss, _ = policy.forward(batch)
+    loss.backward()
+    stem = policy.model.critic_trunk.stem.weight.grad
+    assert stem[0].abs().sum() > 0 and stem[2].abs().sum() > 0
+    assert stem[1].abs().sum() == 0  # agent 1 saw no sample
+    actor_stem = policy.model.actor_trunk.stem.weight.grad
+    assert actor_stem[1].abs().sum() == 0 and actor_stem[0].abs().sum() > 0
+
+
+def test_actor_loss_does_not_train_the_critic():
+    policy = make_policy(bc_weight=0.0).train()
+    batch = random_maps(B=2)
+    batch[GRASP_PIXEL] = torch.tensor([[1, 1], [2, 2]])
+    batch[ACTION] = torch.zeros(2, 5)
+    batch[REWARD] = torch.ones(2, 1)
+    # The actor term exactly as forward() builds it: the critic's features and weights are detached.
+    _, x = policy._inputs(batch)
+    actor_emb, critic_emb = policy.model.encode(x)
+    mean, _ = policy._actor_maps(actor_emb)
+    sf = policy.model.critic_state_features(critic_emb)
+    q = policy._critic_q(policy.model.critic(sf.detach(), policy.config.max_tilt * torch.tanh(mean), detach_weights=True))
+    (-q.mean()).backward()
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in policy.model.critic_parameters())
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.model.actor_parameters())
+
+
+def test_optim_params_split_actor_and_critic_with_their_learning_rates():
+    policy = make_policy(actor_lr=3e-4, critic_lr=2e-4, learn_temperature=True, exploration="sac")
+    groups = policy.get_optim_params()
+    assert [g["lr"] for g in groups] == [3e-4, 2e-4, policy.config.temperature_lr]
+    ids = [id(p) for g in groups for p in g["params"]]
+    assert len(ids) == len(set(ids))
+    assert set(ids) == {id(p) for p in policy.parameters() if p.requires_grad}
+    optimizer = policy.config.get_optimizer_preset().build(groups)
+    assert [g["lr"] for g in optimizer.param_groups] == [3e-4, 2e-4, policy.config.temperature_lr]
+
+
+def test_agent_weights_exchange_exactly_between_ensemble_sizes():
+    ensemble = make_policy(ensemble_size=3)
+    single = make_policy(ensemble_size=1)
+    state = ensemble.agent_state_dict(1)
+    single.load_agent_state_dict(0, state)
+    for name, value in single.agent_state_dict(0).items():
+        assert torch.equal(value, state[name]), name
+    _, x = ensemble._inputs(random_maps(B=1))
+    actor_e, critic_e = ensemble.model.encode(x)
+    actor_s, critic_s = single.model.encode(x)
+    mean_e, log_std_e = ensemble._actor_maps(actor_e)
+    mean_s, log_std_s = single._actor_maps(actor_s)
+    torch.testing.assert_close(mean_e[:, 1:2], mean_s)
+    torch.testing.assert_close(log_std_e[:, 1:2], log_std_s)
+    action = torch.rand(1, 1, 2, H, W) * 0.2
+    out_e = ensemble.model.critic(ensemble.model.critic_state_features(critic_e), action)
+    out_s = single.model.critic(single.model.critic_state_features(critic_s), action)
+    torch.testing.assert_close(out_e[:, 1:2], out_s)
+    # ... and back into another slot.
+    ensemble.load_agent_state_dict(2, single.agent_state_dict(0))
+    assert torch.equal(ensemble.model.critic_trunk.stem.weight[2], ensemble.model.critic_trunk.stem.weight[1])
+    with pytest.raises(IndexError):
+        single.agent_state_dict(1)
+    with pytest.raises(ValueError, match="shape"):
+        make_policy(ensemble_size=1, head_hidden=8).load_agent_state_dict(0, state)
+
+
+# ---------------------------------------------------------------- processors, save / load
+
+
+def test_preprocessor_batches_cleans_and_keeps_supervision_keys():
+    cfg = UncGraspConfig(**SMALL)
+    pre, post = make_uncgrasp_pre_post_processors(cfg)
+    height = torch.rand(H, W) * 0.1
+    height[0, :5] = torch.nan
+    obs = {OBS_COLOR: torch.rand(3, H, W), OBS_HEIGHT: height, OBS_MASK: torch.ones(1, H, W), TARGET_Q: torch.rand(H, W)}
+    out = pre(obs)
+    assert out[OBS_COLOR].shape == (1, 3, H, W)
+    assert out[OBS_HEIGHT].shape == out[OBS_MASK].shape == (1, 1, H, W)
+    assert out[OBS_MASK][0, 0, 0, :5].sum() == 0 and out[OBS_MASK][0, 0, 1].all()
+    assert torch.isfinite(out[OBS_HEIGHT]).all()
+    assert TARGET_Q in out  # LeRobot's converters would drop it without the plugin's fix
+    action = post(make_policy().select_action(out))
+    assert action.shape == (1, 5)
+    with pytest.raises(ValueError, match=OBS_HEIGHT):
+        pre({**obs, OBS_HEIGHT: torch.rand(2, 3, H, W)})
+
+
+def test_save_load_round_trip_gives_identical_outputs(tmp_path):
+    policy = make_policy(critic="qr", num_quantiles=3)
+    cfg = policy.config
+    pre, post = make_uncgrasp_pre_post_processors(cfg)
+    policy.save_pretrained(tmp_path)
+    pre.save_pretrained(tmp_path)
+    post.save_pretrained(tmp_path)
+    loaded = UncGraspPolicy.from_pretrained(tmp_path)
+    assert loaded.config.critic == "qr" and loaded.config.num_quantiles == 3
+    from lerobot.policies.factory import make_pre_post_processors
+
+    pre2, _ = make_pre_post_processors(loaded.config, pretrained_path=str(tmp_path))
+    batch = pre2(random_maps(B=2))
+    with torch.no_grad():
+        a, b = policy.predict_maps(batch), loaded.predict_maps(batch)
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert torch.equal(policy.select_action(batch), loaded.select_action(batch))
+
+
+def test_plugin_discovery_in_a_fresh_process():
+    code = (
+        "from lerobot.utils.import_utils import register_third_party_plugins\n"
+        "register_third_party_plugins()\n"
+        "from lerobot.policies.factory import make_policy_config, get_policy_class\n"
+        "cfg = make_policy_config('uncgrasp', device='cpu', critic='qr')\n"
+        "cls = get_policy_class('uncgrasp')\n"
+        "print(type(cfg).__name__, cls.__name__, cfg.critic)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().splitlines()[-1] == "UncGraspConfig UncGraspPolicy qr"

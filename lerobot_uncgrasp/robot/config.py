@@ -83,3 +83,10 @@ class FrankaSuctionCellSimConfig(SuctionCellConfig):
     seed: int | None = 0
     # Refill the bin by itself when it is empty (a real operator would tip the place bin back).
     auto_refill: bool = True
+    # "floating": the cup alone on a mocap body (fast); "arm": the Panda driven by robosuite's OSC.
+    mode: str = "floating"
+    # Object set of the twin (see lerobot_uncgrasp.sim.models.objects).
+    object_set: str = "regular"
+    # Rendered camera resolution; None keeps the D415's (640 x 480). Intrinsics scale with it.
+    camera_width: int | None = None
+    camera_height: int | None = None

@@ -179,6 +179,7 @@ class GraspOutcome:
     vacuum_mbar: float = float("nan")
     vacuum_lost_in_transport: bool = False
     error: str | None = None  # what went wrong (reflex, timeout, ...), and that it was recovered
+    note: str = ""  # why it failed when nothing went wrong (no seal, tore off, ...)
     phases: list[str] = field(default_factory=list)  # the phases reached, in order
     duration_s: float = 0.0
 

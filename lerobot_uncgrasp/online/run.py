@@ -10,7 +10,6 @@ driver writes a LeRobot checkpoint every `checkpoint_every` learner steps and sh
 Rerunning the same command resumes from `checkpoints/last` with the replay intact.
 """
 
-from __future__ import annotations
 
 import json
 import logging

@@ -1,0 +1,107 @@
+"""PNG figures: learning curves, method comparisons, and the paper's map figure (reward map and
+normalised uncertainty maps of one scene)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def normalise(m: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Scale a map to [0, 1] over its valid pixels (min-max); invalid pixels become 0."""
+    m = np.asarray(m, dtype=float)
+    valid = np.isfinite(m) if mask is None else (np.asarray(mask, bool) & np.isfinite(m))
+    if not valid.any():
+        return np.zeros_like(m)
+    lo, hi = m[valid].min(), m[valid].max()
+    out = (m - lo) / (hi - lo) if hi > lo else np.zeros_like(m)
+    return np.where(valid, out, 0.0)
+
+
+def plot_map_figure(path: Path, color: np.ndarray, maps: dict[str, np.ndarray], mask: np.ndarray,
+                    pixel: tuple[int, int] | None = None, title: str = "") -> None:
+    """color (H, W, 3) uint8; maps: q and v_epistemic / v_aleatoric / v_total (H, W) -> one PNG row."""
+    panels = [("color", color, None)]
+    panels.append(("reward map Q", np.where(mask, maps["q"], np.nan), "viridis"))
+    for key, name in (("v_epistemic", "epistemic"), ("v_aleatoric", "aleatoric"), ("v_total", "total")):
+        if key in maps:
+            panels.append((f"{name} (normalised)", np.where(mask, normalise(maps[key], mask), np.nan), "magma"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 2.8))
+    for ax, (name, img, cmap) in zip(np.atleast_1d(axes), panels, strict=True):
+        if cmap is None:
+            ax.imshow(img)
+        else:
+            im = ax.imshow(img, cmap=cmap, vmin=0.0, vmax=1.0 if "normalised" in name else None)
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+        if pixel is not None:
+            ax.plot(pixel[1], pixel[0], "c+", markersize=10, mew=2)
+        ax.set_title(name, fontsize=9)
+        ax.axis("off")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "") -> None:
+    """curves: {method: [{step, grasp_success_rate, grasp_success_rate_std, clearing_rate, ...}]}."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, key, label in ((axes[0], "grasp_success_rate", "grasp success rate"), (axes[1], "clearing_rate", "clearing rate")):
+        for method, rows in curves.items():
+            rows = sorted(rows, key=lambda r: r["step"])
+            x = np.array([r["step"] for r in rows])
+            y = np.array([r[key] for r in rows])
+            s = np.array([r.get(f"{key}_std", 0.0) for r in rows])
+            ax.plot(x, y, marker="o", label=method)
+            ax.fill_between(x, y - s, y + s, alpha=0.15)
+        ax.set_xlabel("online learner steps")
+        ax.set_ylabel(label)
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=8, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_bars(path: Path, results: dict[str, dict], title: str = "") -> None:
+    """results: {method: metrics} -> grouped bars of success and clearing rate with std."""
+    methods = list(results)
+    x = np.arange(len(methods))
+    fig, ax = plt.subplots(figsize=(max(5, 1.3 * len(methods) + 2), 3.8))
+    for offset, key, label in ((-0.2, "grasp_success_rate", "grasp success"), (0.2, "clearing_rate", "clearing")):
+        y = [results[m][key] for m in methods]
+        e = [results[m].get(f"{key}_std", 0.0) for m in methods]
+        ax.bar(x + offset, y, 0.4, yerr=e, capsize=3, label=label)
+    ax.set_xticks(x, methods, rotation=20, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_episode_outcomes(path: Path, outcomes: list[list[int]], title: str = "") -> None:
+    """Cumulative successes over attempts, one line per episode."""
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for i, o in enumerate(outcomes):
+        ax.step(np.arange(1, len(o) + 1), np.cumsum(o), where="post", label=f"episode {i}")
+    ax.set_xlabel("attempt")
+    ax.set_ylabel("objects removed")
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,311 @@
+"""`uncgrasp-eval`: the evaluation protocol on predefined twin scenes.
+
+    uncgrasp-eval --policy.path=<checkpoint>/pretrained_model --env.task=hard \
+        --scene_seeds='[900001,900002]' --output_dir=outputs/eval/online
+    uncgrasp-eval --policy.path=oracle --output_dir=outputs/eval/oracle     # the scripted oracle
+    uncgrasp-eval --policy.path=random --output_dir=outputs/eval/random     # a random valid grasp
+    uncgrasp-eval --run_dir=outputs/online_mv --output_dir=...              # every checkpoint: curves
+
+Every method faces the same arrangements (a scene is its seed); an episode is `env.max_attempts`
+(25) grasps or a clear bin; policies act greedily. Writes metrics.json (grasp_success_rate,
+clearing_rate, mean/std over scenes x repeats, the counts), episodes.csv, PNG plots and, for
+learned policies, the reward and normalised uncertainty maps of the first `map_scenes` scenes.
+"""
+
+
+import json
+import logging
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.configs import parser
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.envs.configs import EnvConfig
+from tqdm import tqdm
+
+from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
+from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure
+from lerobot_uncgrasp.registry import register_all
+from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+
+register_all()
+
+logger = logging.getLogger(__name__)
+
+REFERENCE_POLICIES = ("oracle", "random")
+DEFAULT_SCENE_SEEDS = [900_001, 900_002]  # training scenes start at 10_000 (OnlineConfig.scene_seed)
+
+
+def default_eval_env() -> UncGraspBinEnvConfig:
+    """The paper's evaluation scenes: 17 hard objects, 25 attempts."""
+    return UncGraspBinEnvConfig(task="hard", num_objects=17, max_attempts=25)
+
+
+@dataclass
+class UncGraspEvalConfig:
+    env: UncGraspBinEnvConfig = field(default_factory=default_eval_env)
+    policy: PreTrainedConfig | None = None
+    # Set from --policy.path: "oracle", "random" or a checkpoint folder (pretrained_model).
+    policy_path: str | None = None
+    scene_seeds: list[int] = field(default_factory=lambda: list(DEFAULT_SCENE_SEEDS))
+    repeats: int = 1
+    # Learning curves: an uncgrasp-online output folder (all its checkpoints) and/or checkpoint folders.
+    run_dir: str | None = None
+    checkpoints: list[str] = field(default_factory=list)
+    map_scenes: int = 1  # map figures for the first this-many scene seeds
+    output_dir: Path | None = None
+    seed: int = 0
+    device: str = "cpu"
+    progress: bool = True
+
+    def __post_init__(self):
+        path = parser.get_path_arg("policy")
+        if path:
+            self.policy_path = path
+        if self.policy_path and self.policy_path not in REFERENCE_POLICIES:
+            overrides = parser.get_yaml_overrides("policy") + (parser.get_cli_overrides("policy") or [])
+            self.policy = PreTrainedConfig.from_pretrained(self.policy_path, cli_overrides=overrides)
+            self.policy.pretrained_path = Path(self.policy_path)
+        if self.env is None:
+            self.env = default_eval_env()
+        if self.output_dir is not None:
+            self.output_dir = Path(self.output_dir)
+
+    @classmethod
+    def __get_path_fields__(cls) -> list[str]:
+        return ["policy"]
+
+    def validate(self) -> None:
+        if not (self.policy_path or self.run_dir or self.checkpoints):
+            raise ValueError("Give --policy.path=<checkpoint>|oracle|random, or --run_dir / --checkpoints for curves")
+        if not self.scene_seeds:
+            raise ValueError("scene_seeds is empty")
+        if self.repeats < 1:
+            raise ValueError(f"repeats must be at least 1, got {self.repeats}")
+        if self.output_dir is None:
+            raise ValueError("Give --output_dir")
+
+
+# -- the graspers: what turns the current maps into a grasp ------------------------------------------
+
+
+class PolicyGrasper:
+    """A learned uncgrasp checkpoint, acting greedily."""
+
+    def __init__(self, path: str | Path, device: str = "cpu"):
+        from lerobot_uncgrasp.online.policies import make_processors
+        from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+
+        self.path = Path(path)
+        self.policy = UncGraspPolicy.from_pretrained(str(path)).to(device).eval()
+        self.preprocessor, self.postprocessor = make_processors(self.policy.config, path)
+        self.map_shape = (self.policy.config.map_height, self.policy.config.map_width)
+
+    def act(self, env) -> np.ndarray | None:
+        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        with torch.no_grad():
+            action = self.policy.select_action(batch, explore=False)
+        if bool(self.policy.last_selection["no_grasp"][0]):
+            return None
+        return np.asarray(self.postprocessor(action), dtype=np.float32).reshape(-1)[:5]
+
+    def maps(self, env) -> tuple[dict[str, np.ndarray], tuple[int, int] | None]:
+        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        with torch.no_grad():
+            maps = self.policy.predict_maps(batch)
+            self.policy.select_action(batch, explore=False)
+        pixel = self.policy.last_selection["pixel"][0].tolist()
+        keys = ("q", "v_epistemic", "v_aleatoric", "v_total")
+        return {k: maps[k][0].cpu().numpy() for k in keys if k in maps}, (None if pixel[0] < 0 else tuple(pixel))
+
+
+class OracleGrasper:
+    """The twin's scripted oracle (ground-truth object poses): the upper reference."""
+
+    map_shape = None
+
+    def act(self, env) -> np.ndarray | None:
+        from lerobot_uncgrasp.sim import oracle_action
+
+        a = oracle_action(env.unwrapped.scene)
+        return None if not np.all(np.isfinite(a)) else np.asarray(a, dtype=np.float32)
+
+
+class RandomGrasper:
+    """A uniformly random pixel with valid depth, approached straight down: the lower reference."""
+
+    map_shape = None
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, env) -> np.ndarray | None:
+        maps = env.unwrapped.last_maps
+        valid = np.flatnonzero(maps.mask)
+        if valid.size == 0:
+            return None
+        r, c = np.divmod(int(self.rng.choice(valid)), maps.mask.shape[1])
+        grid = env.unwrapped.scene.grid
+        x, y = grid.pixel_to_xy(r, c)
+        return np.array([x, y, grid.floor_z + maps.height[r, c], 0.0, 0.0], dtype=np.float32)
+
+
+def make_grasper(path: str, device: str = "cpu", seed: int = 0):
+    if path == "oracle":
+        return OracleGrasper()
+    if path == "random":
+        return RandomGrasper(seed)
+    return PolicyGrasper(path, device)
+
+
+# -- the protocol ------------------------------------------------------------------------------------
+
+
+def _env_for(env_cfg: EnvConfig, map_shape: tuple[int, int] | None):
+    import copy
+
+    from lerobot_uncgrasp.online.actor import make_grasp_env
+
+    cfg = copy.deepcopy(env_cfg)
+    if map_shape is not None and (cfg.map_height, cfg.map_width) != tuple(map_shape):
+        cfg.map_height, cfg.map_width = map_shape  # the maps the policy was trained on
+        cfg.__post_init__()
+    return make_grasp_env(cfg)
+
+
+def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: int = 1, map_dir: Path | None = None,
+                 map_scenes: int = 0, label: str = "", progress: bool = True) -> list[EpisodeResult]:
+    """Each (scene seed, repeat) once: reset to the scene, grasp until clear or out of attempts."""
+    env = _env_for(env_cfg, grasper.map_shape)
+    results = []
+    jobs = [(s, r) for s in scene_seeds for r in range(repeats)]
+    try:
+        for n, (seed, repeat) in enumerate(tqdm(jobs, desc=f"eval {label}".strip(), disable=not progress, leave=False)):
+            _, info = env.reset(seed=int(seed))
+            ep = EpisodeResult(scene_seed=int(seed), repeat=repeat, objects_total=int(info["objects_total"]),
+                               objects_remaining=int(info["objects_remaining"]))
+            if map_dir is not None and repeat == 0 and n // repeats < map_scenes and hasattr(grasper, "maps"):
+                maps, pixel = grasper.maps(env)
+                m = env.unwrapped.last_maps
+                map_dir.mkdir(parents=True, exist_ok=True)
+                plot_map_figure(map_dir / f"{label or 'policy'}_scene{seed}.png", m.color, maps, m.mask, pixel,
+                                title=f"{label} scene {seed}".strip())
+            terminated = truncated = False
+            while not (terminated or truncated):
+                try:
+                    action = grasper.act(env)
+                except Exception:
+                    logger.exception("Grasper raised on scene %d; the episode ends", seed)
+                    ep.errors += 1
+                    break
+                if action is None:
+                    ep.no_grasp = True
+                    break
+                _, reward, terminated, truncated, info = env.step(action)
+                ep.attempts += 1
+                ep.successes += int(bool(info.get("grasp_success", reward > 0)))
+                ep.refused += int(bool(info.get("refused", False)))
+                ep.objects_remaining = int(info["objects_remaining"])
+                ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
+            results.append(ep)
+    finally:
+        env.close()
+    return results
+
+
+def evaluate(policy_path: str, env_cfg: EnvConfig, scene_seeds: list[int], output_dir: Path, repeats: int = 1,
+             map_scenes: int = 1, label: str | None = None, device: str = "cpu", seed: int = 0, progress: bool = True) -> dict:
+    """Evaluate one method; writes metrics.json, episodes.csv, episodes.png (and maps/) under output_dir."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    label = label or _label(policy_path)
+    grasper = make_grasper(policy_path, device, seed)
+    episodes = run_episodes(grasper, env_cfg, scene_seeds, repeats, output_dir / "maps", map_scenes, label, progress)
+    metrics = {
+        "method": label,
+        "policy_path": str(policy_path),
+        "task": env_cfg.task,
+        "num_objects": getattr(env_cfg, "num_objects", None),
+        "max_attempts": getattr(env_cfg, "max_attempts", None),
+        "scene_seeds": [int(s) for s in scene_seeds],
+        "repeats": repeats,
+        **aggregate(episodes),
+    }
+    (output_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_episodes_csv(output_dir / "episodes.csv", episodes, {"method": label})
+    plot_episode_outcomes(output_dir / "episodes.png", [e.outcomes for e in episodes], title=label)
+    return metrics
+
+
+def _label(path: str) -> str:
+    if path in REFERENCE_POLICIES:
+        return path
+    step = checkpoint_step(path)
+    return f"step {step}" if step is not None else Path(path).parent.name or str(path)
+
+
+def checkpoint_step(path: str | Path) -> int | None:
+    """The learner step of `.../checkpoints/<step>/pretrained_model`, else None."""
+    m = re.search(r"checkpoints/(\d+)/pretrained_model/?$", str(Path(path).resolve()))
+    return int(m.group(1)) if m else None
+
+
+def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds: list[int], output_dir: Path,
+                   repeats: int = 1, map_scenes: int = 1, device: str = "cpu", method: str = "policy", progress: bool = True) -> list[dict]:
+    """Evaluate (step, checkpoint) pairs: a learning curve; writes curve.csv and curve.png."""
+    rows = []
+    for step, path in paths:
+        m = evaluate(path, env_cfg, scene_seeds, Path(output_dir) / f"step_{step:06d}", repeats, map_scenes,
+                     label=f"{method} step {step}", device=device, progress=progress)
+        rows.append({"step": step, **{k: v for k, v in m.items() if k != "per_episode"}})
+    write_rows_csv(Path(output_dir) / "curve.csv", rows)
+    plot_curves(Path(output_dir) / "curve.png", {method: rows})
+    return rows
+
+
+def run_eval(cfg: UncGraspEvalConfig) -> dict:
+    cfg.validate()
+    out = Path(cfg.output_dir)
+    curve_paths: list[tuple[int, str]] = []
+    if cfg.run_dir:
+        from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+
+        curve_paths += [(s, str(p)) for s, p in list_checkpoints(Path(cfg.run_dir))]
+        if not curve_paths:
+            raise FileNotFoundError(f"No checkpoints under {cfg.run_dir}/checkpoints")
+    for i, p in enumerate(cfg.checkpoints):
+        step = checkpoint_step(p)
+        curve_paths.append((step if step is not None else i, p))
+    if curve_paths:
+        rows = evaluate_curve(sorted(curve_paths), cfg.env, cfg.scene_seeds, out, cfg.repeats, cfg.map_scenes, cfg.device,
+                              progress=cfg.progress)
+        final = dict(rows[-1])
+        final["curve"] = rows
+        if cfg.policy_path:
+            final["reference"] = evaluate(cfg.policy_path, cfg.env, cfg.scene_seeds, out / "reference", cfg.repeats,
+                                          cfg.map_scenes, device=cfg.device, progress=cfg.progress)
+        (out / "metrics.json").write_text(json.dumps(final, indent=2))
+        return final
+    return evaluate(cfg.policy_path, cfg.env, cfg.scene_seeds, out, cfg.repeats, cfg.map_scenes, device=cfg.device,
+                    seed=cfg.seed, progress=cfg.progress)
+
+
+@parser.wrap()
+def eval_main(cfg: UncGraspEvalConfig) -> dict:
+    metrics = run_eval(cfg)
+    print(json.dumps({k: v for k, v in metrics.items() if k not in ("per_episode", "curve", "reference")}, indent=2))
+    return metrics
+
+
+def main() -> None:
+    from lerobot.utils.utils import init_logging
+
+    init_logging()
+    eval_main()
+
+
+if __name__ == "__main__":
+    main()

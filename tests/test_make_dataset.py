@@ -119,7 +119,7 @@ def test_dataset_holds_maps_frames_targets_and_calibration(tmp_path):
     assert item[OBS_COLOR].shape == (3, 24, 32) and item[OBS_HEIGHT].shape == (1, 24, 32)
     assert item[OBS_MASK].shape == (1, 24, 32) and item[TARGET_ACTION].shape == (2, 24, 32)
     assert item[TARGET_Q].shape == (24, 32) and item[TARGET_MASK].shape == (24, 32) and item[ACTION].shape == (5,)
-    assert item[RAW_COLOR].shape == (3, 120, 160) and item[RAW_DEPTH].shape == (120, 160)
+    assert item[RAW_COLOR].shape == (3, 120, 160) and item[RAW_DEPTH].shape == (1, 120, 160)
     assert [int(ds[i][SCENE_INDEX]) for i in range(3)] == [0, 1, 2] and int(item[SCENE_NUM_OBJECTS]) in (2, 3, 4)
     assert float(item[TARGET_Q].max()) > 0.5  # box tops are flat
 
@@ -142,19 +142,30 @@ def test_dataset_holds_maps_frames_targets_and_calibration(tmp_path):
     # Dense maps get per-channel stats (not one number per pixel).
     stats = json.loads((root / "meta" / "stats.json").read_text())
     assert np.shape(stats[OBS_HEIGHT]["mean"]) == (1, 1, 1) and np.shape(stats[TARGET_ACTION]["std"]) == (2, 1, 1)
-    assert np.shape(stats[TARGET_Q]["max"]) == (1, 1) and np.shape(stats[RAW_DEPTH]["mean"]) == (1, 1)
+    assert np.shape(stats[TARGET_Q]["max"]) == (1, 1) and np.shape(stats[RAW_DEPTH]["mean"]) == (1, 1, 1)
 
 
-def test_camera_depth_reads_back_in_metres(tmp_path):
+def test_camera_depth_units_are_explicit(tmp_path):
+    """Stored as whole millimetres; LeRobot reads mm by default and metres on request."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     from lerobot_uncgrasp.datasets.make_dataset import scene_num_objects, scene_seed
 
     source = AnalyticBin()
     root = make_dataset(_cfg(tmp_path, num_scenes=1), source)
     source.reset(seed=scene_seed(0, 0), num_objects=scene_num_objects(0, 0, 2, 4))
     _, depth = source.render()
-    stored = read_camera_depth(_open(root)[0])
-    assert stored.dtype == np.float32 and 0.6 < np.median(stored) < 0.8  # metres, not millimetres
-    np.testing.assert_array_equal(stored, depth)
+    info = json.loads((root / "meta" / "info.json").read_text())["features"][RAW_DEPTH]["info"]
+    assert info["is_depth_map"] and info["depth_unit"] == "mm"
+    as_mm = _open(root)[0][RAW_DEPTH]
+    np.testing.assert_array_equal(as_mm[0].numpy(), np.round(depth * 1000))  # default: millimetres
+    metres = read_camera_depth(_open(root)[0])
+    np.testing.assert_allclose(metres, depth, atol=5e-4)
+    assert metres[0, 0] == 0 and metres.dtype == np.float32  # no depth stays 0, never a value
+    in_m = LeRobotDataset("local/test_pretrain", root=root, depth_output_unit="m")[0]
+    np.testing.assert_allclose(read_camera_depth(in_m, loaded_unit="m"), metres, atol=1e-6)
+    with pytest.raises(ValueError, match="loaded_unit"):
+        read_camera_depth(in_m, loaded_unit="cm")
 
 
 def test_rerun_after_sigkill_resumes_without_loss_or_duplicates(tmp_path):

@@ -47,6 +47,7 @@ CELL_METADATA = "meta/uncgrasp_cell.json"  # the cell as recorded (lerobot_uncgr
 PRETRAIN_METADATA = "meta/uncgrasp_pretrain.json"  # grid, camera, labels, generator settings
 EMPTY_BIN_HEIGHT = "meta/empty_bin_height.npy"  # (H, W) float32 metres, NaN where unseen
 FORMAT = "uncgrasp-pretrain/1"
+MM_PER_METRE = 1000.0
 
 
 @dataclass
@@ -152,8 +153,11 @@ def pretrain_features(grid_shape: tuple[int, int], camera_shape: tuple[int, int]
     if camera_shape is not None:
         h, w = camera_shape
         features[RAW_COLOR] = {"dtype": "image", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
-        # float32 metres, deliberately not a LeRobot depth image (those read back in millimetres).
-        features[RAW_DEPTH] = {"dtype": "float32", "shape": (h, w), "names": ["height", "width"]}
+        # A LeRobot depth image of uint16 millimetres, the D415's own z16 format (lossless for a 1 mm
+        # sensor, and decoded far faster than a float array). LeRobot records depth_unit "mm" and
+        # returns (1, h, w) float millimetres by default, metres with depth_output_unit="m".
+        features[RAW_DEPTH] = {"dtype": "image", "shape": (h, w, 1), "names": ["height", "width", "channels"],
+                               "info": {"is_depth_map": True}}
     return features
 
 
@@ -169,7 +173,12 @@ def scene_frame(
     label_config: LabelConfig,
     store_camera_frames: bool,
 ) -> dict:
-    """One scene's LeRobot frame: project, label, pick the best-rated grasp."""
+    """One scene's LeRobot frame: project, label, pick the best-rated grasp.
+
+    Depth is first quantised to the stored whole millimetres, so the stored frame recomputes the
+    stored maps exactly."""
+    depth_mm = depth_to_millimetres(depth)
+    depth = depth_mm.astype(np.float32) / MM_PER_METRE
     maps = project_to_grid(color, depth, camera, grid)
     labels = heuristic_labels(maps, grid.cell_size, background, label_config)
     action, _ = best_label_grasp(labels, maps, grid)
@@ -188,8 +197,16 @@ def scene_frame(
     }
     if store_camera_frames:
         frame[RAW_COLOR] = np.asarray(color, dtype=np.uint8)
-        frame[RAW_DEPTH] = np.nan_to_num(np.asarray(depth, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        frame[RAW_DEPTH] = depth_mm[..., None]
     return frame
+
+
+def depth_to_millimetres(depth: np.ndarray) -> np.ndarray:
+    """Depth (h, w) float metres (0, NaN, inf = none) -> uint16 whole millimetres (0 = none)."""
+    d = np.asarray(depth, dtype=np.float64)
+    d = np.where(np.isfinite(d) & (d > 0), d, 0.0)
+    mm = np.round(d * MM_PER_METRE)
+    return np.where(mm <= np.iinfo(np.uint16).max, mm, 0).astype(np.uint16)
 
 
 def empty_bin_background(source: SceneSource) -> np.ndarray:
@@ -212,7 +229,7 @@ def _metadata_writer(cfg: MakeDatasetConfig, camera: CameraSpec, grid: Workspace
         "format": FORMAT,
         "grid": {**asdict(grid), "cell_size": grid.cell_size},
         "camera": camera_to_dict(camera),
-        "depth_unit": "m",
+        "camera_depth": "uint16 millimetres as a LeRobot depth image (0 = no depth)",
         "labels": asdict(cfg.labels),
         "generator": cfg.identity(),
         "empty_bin_height_map": EMPTY_BIN_HEIGHT if background is not None else None,
@@ -285,10 +302,17 @@ def make_dataset(cfg: MakeDatasetConfig, source: SceneSource | None = None) -> P
     return root
 
 
-def read_camera_depth(item: dict) -> np.ndarray:
-    """The raw depth (h, w) float32 metres of a dataset item (as LeRobotDataset returns it)."""
+def read_camera_depth(item: dict, loaded_unit: str = "mm") -> np.ndarray:
+    """The raw depth (h, w) float32 metres (0 = none) of a dataset item.
+
+    `loaded_unit` is the `depth_output_unit` the LeRobotDataset was opened with: "mm" (LeRobot's
+    default, so also `lerobot-train`'s) or "m"."""
+    if loaded_unit not in ("mm", "m"):
+        raise ValueError(f"loaded_unit must be 'mm' or 'm', got {loaded_unit!r}")
     depth = item[RAW_DEPTH]
-    return np.asarray(depth.numpy() if hasattr(depth, "numpy") else depth, dtype=np.float32)
+    depth = np.asarray(depth.numpy() if hasattr(depth, "numpy") else depth, dtype=np.float32)
+    depth = depth.reshape(depth.shape[-2:])
+    return depth / MM_PER_METRE if loaded_unit == "mm" else depth
 
 
 def load_calibration(root: str | Path) -> dict:
@@ -349,7 +373,8 @@ grid of {1000 * grid['cell_size']:.3f} mm cells. Made with `uncgrasp-make-datase
   diameter ({1000 * lab['cup_diameter']:.0f} mm), s = {lab['normal_std_scale']}, f the share of the disc with valid depth;
   0 off objects, at invalid cells and where the approach would tilt beyond {lab['max_tilt']} rad.
 - `target.action`: the tilt (alpha, beta) approaching along the negative surface normal; `action`: the grasp at the best cell.
-- `observation.camera_depth` is float32 **metres** (0 = no depth); dense maps carry per-channel statistics.
+- `observation.camera_depth` is a LeRobot depth image of whole **millimetres** (0 = no depth): `LeRobotDataset` returns
+  it in millimetres by default, in metres with `depth_output_unit="m"`. Dense maps carry per-channel statistics.
 - Pretraining sees only regular objects; online learning and evaluation use the hard set and mixed bins.
 
 | feature | dtype and shape |

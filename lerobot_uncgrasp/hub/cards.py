@@ -14,9 +14,10 @@ DATASET_CARD = CARDS_DIR / "dataset_card.md"
 
 # Policy config fields that describe the uncertainty and exploration settings, when present.
 UNCERTAINTY_KEYS = (
-    "num_agents", "ensemble_size", "critic", "critic_type", "num_quantiles", "uncertainty", "uncertainty_kind",
-    "exploration", "strategy", "ucb_delta", "delta", "delta_schedule", "ucb_schedule", "online_steps",
-    "entropy_bonus", "temperature", "init_temperature",
+    "critic", "ensemble_size", "num_quantiles", "exploration", "uncertainty", "ucb_ratio", "ucb_schedule",
+    "ucb_schedule_steps", "temperature_init", "learn_temperature", "bootstrap", "bootstrap_prob",
+    # other spellings, for checkpoints of other versions
+    "num_agents", "critic_type", "uncertainty_kind", "strategy", "ucb_delta", "delta", "delta_schedule",
 )
 
 

@@ -1,0 +1,287 @@
+"""`uncgrasp-record`: drive the cell (real or twin) with a policy and a strategy, write grasp episodes.
+
+    uncgrasp-record --robot.type=franka_suction_cell_sim --policy_path=outputs/train/x/checkpoints/last/pretrained_model \\
+        --repo_id=user/grasps --num_bins=2 --strategy=ucb --uncertainty=epistemic --ucb_schedule=cosine
+    uncgrasp-record --robot.type=franka_suction_cell --robot.robot_ip=172.16.0.2 --policy_path=user/uncgrasp-policy \\
+        --repo_id=user/real_grasps --operator_labels=true --push_to_hub=true --sync_every_min=10
+
+One LeRobot episode is one bin, one frame one grasp attempt, written with the crash-safe
+`lerobot_uncgrasp.episodes.GraspEpisodeWriter` (color and height maps, valid mask, optional raw
+color and depth, action, reward, done, the chosen pixel, Q and uncertainty). The cell (camera
+intrinsics, hand-eye calibration, workspace) goes into `meta/uncgrasp_cell.json` of the dataset.
+With `operator_labels`, after every grasp the operator confirms or overrides the automatic success
+label from the keyboard (s = success, f = failure, Enter = keep, q = keep and stop); the key source
+is a plain callable, so anything (a test, a foot pedal) can stand in for the terminal.
+
+Why not `lerobot-record`: in lerobot 0.6.1 it needs a teleoperator (`--teleop.type`, refused
+without one), runs a fixed-fps loop writing one frame per control tick, and only stores
+observation + action; a grasp primitive is one 10-20 s action with a reward, and the reward,
+done flag and policy outputs have no place in its frames. It can still drive the cell as a robot
+(`--robot.type=franka_suction_cell[_sim]` loads through plugin discovery and every send_action runs a
+whole grasp), but only with a teleoperator whose action is a grasp, and without rewards.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import select
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.robots.config import RobotConfig
+from tqdm import tqdm
+
+import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots with draccus)
+from lerobot_uncgrasp.hub.cards import CELL_METADATA
+from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
+from lerobot_uncgrasp.robot.primitive import GraspRefused
+
+logger = logging.getLogger(__name__)
+
+STRATEGIES = ("offline", "sac", "ucb")  # as in lerobot_uncgrasp.online.config
+KeySource = Callable[[str], str | None]  # prompt -> the key the operator pressed (None: no answer)
+
+
+@dataclass
+class RecordGraspsConfig:
+    robot: RobotConfig
+    # A `pretrained_model` folder, a training run folder, or a Hub repo id of an uncgrasp policy.
+    policy_path: str = ""
+    repo_id: str = "local/uncgrasp_grasps"
+    # Dataset folder; None: $HF_LEROBOT_HOME/<repo_id>. An existing one is appended to (resumed).
+    root: str | None = None
+    num_bins: int = 1
+    attempts_per_bin: int = 25  # the paper's episode: 25 attempts or a clear bin
+    # "offline" (greedy argmax Q), "sac" (sample the Gaussian policy) or "ucb" (argmax Q + delta V).
+    strategy: str = "ucb"
+    uncertainty: str = "epistemic"  # V for UCB: epistemic, aleatoric, total
+    ucb_ratio: float = 1.0  # delta
+    ucb_schedule: str = "fixed"  # "fixed" or "cosine" (delta 1 -> 0 over schedule_steps attempts)
+    schedule_steps: int = 3000
+    # Ask the operator to confirm or override every success label.
+    operator_labels: bool = False
+    # Hub: push the dataset at the end, and/or sync it in the background every M minutes (0: off).
+    push_to_hub: bool = False
+    sync_every_min: float = 0.0
+    private: bool = False
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+        if self.ucb_schedule not in ("fixed", "cosine"):
+            raise ValueError(f"ucb_schedule must be fixed or cosine, got {self.ucb_schedule!r}")
+        if self.num_bins < 1 or self.attempts_per_bin < 1:
+            raise ValueError("num_bins and attempts_per_bin must be at least 1")
+
+    @property
+    def task(self) -> str:
+        return f"ucb/{self.uncertainty}/{self.ucb_schedule}" if self.strategy == "ucb" else self.strategy
+
+
+def terminal_keys(prompt: str, timeout_s: float | None = None) -> str | None:
+    """One line from the terminal (None after `timeout_s`, or without a terminal)."""
+    print(prompt, end=" ", flush=True)
+    if not sys.stdin or not sys.stdin.isatty():
+        print("(no terminal: keeping the automatic label)")
+        return None
+    ready, _, _ = select.select([sys.stdin], [], [], timeout_s)
+    return sys.stdin.readline().strip() if ready else None
+
+
+def operator_label(auto_success: bool, keys: KeySource, what: str) -> tuple[bool, bool]:
+    """(final success label, stop requested) from the operator's key; Enter/None keeps the automatic one."""
+    auto = "success" if auto_success else "failure"
+    while True:
+        key = keys(f"[{what}] vacuum says {auto}. s=success f=failure Enter=keep q=keep+stop:")
+        key = (key or "").strip().lower()
+        if key in ("", "k"):
+            return auto_success, False
+        if key in ("s", "y", "1"):
+            return True, False
+        if key in ("f", "n", "0"):
+            return False, False
+        if key == "q":
+            return auto_success, True
+        logger.warning("Unknown key %r", key)
+
+
+def configure_policy_strategy(policy_cfg, cfg: RecordGraspsConfig):
+    """Write the strategy into the policy config the way the online run does (`online.config.apply_strategy`)."""
+    policy_cfg.exploration = "sac" if cfg.strategy == "sac" else "ucb"
+    policy_cfg.uncertainty = cfg.uncertainty
+    policy_cfg.ucb_schedule = cfg.ucb_schedule if cfg.strategy == "ucb" else "fixed"
+    policy_cfg.ucb_ratio = cfg.ucb_ratio if cfg.strategy == "ucb" else 0.0
+    policy_cfg.ucb_schedule_steps = cfg.schedule_steps
+    return policy_cfg
+
+
+def load_policy(policy_path: str, cfg: RecordGraspsConfig):
+    """(policy, preprocessor, postprocessor) from a local folder or a Hub repo id."""
+    from lerobot_uncgrasp.hub.transfer import pull_checkpoint
+    from lerobot_uncgrasp.online.policies import make_processors
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+
+    path = pull_checkpoint(policy_path)
+    policy_cfg = configure_policy_strategy(UncGraspConfig.from_pretrained(str(path)), cfg)
+    policy_cfg.device = cfg.device
+    policy = UncGraspPolicy.from_pretrained(str(path), config=policy_cfg).to(cfg.device).eval()
+    pre, post = make_processors(policy.config, path)
+    return policy, pre, post
+
+
+def _scalar(x, default=float("nan")) -> float:
+    if x is None:
+        return default
+    t = torch.as_tensor(x).reshape(-1)
+    return float(t[0]) if t.numel() else default
+
+
+def write_cell_metadata(root: Path, robot) -> None:
+    """The cell the episodes were recorded in (calibration, intrinsics, workspace) into the dataset's meta/."""
+    if not (root / "meta").is_dir():
+        return
+    meta = dict(robot.cell.raw)
+    meta["robot_type"] = robot.name
+    meta["grid"] = {"height": robot.grid.height, "width": robot.grid.width, "cell_size": robot.grid.cell_size}
+    (root / CELL_METADATA).write_text(json.dumps(meta, indent=2, default=str))
+
+
+def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySource | None = None, hub_api=None) -> dict:
+    """Run `cfg.num_bins` bins and write them; returns counts. `robot` / `policy` (a tuple of
+    policy, pre, post) / `keys` / `hub_api` default to what `cfg` describes."""
+    from lerobot.robots.utils import make_robot_from_config
+    from lerobot.utils.constants import HF_LEROBOT_HOME
+
+    from lerobot_uncgrasp.episodes import GraspAttempt, GraspEpisodeWriter
+
+    if not cfg.policy_path and policy is None:
+        raise ValueError("Give --policy_path (a pretrained_model folder, a run folder or a Hub repo id)")
+    robot = robot if robot is not None else make_robot_from_config(cfg.robot)
+    policy, pre, post = policy if policy is not None else load_policy(cfg.policy_path, cfg)
+    keys = keys if keys is not None else terminal_keys
+    explore = cfg.strategy != "offline"
+    root = Path(cfg.root) if cfg.root else HF_LEROBOT_HOME / cfg.repo_id
+    with_frames = bool(getattr(robot.config, "include_camera_frames", False))
+    writer = GraspEpisodeWriter(
+        root, cfg.repo_id, grid_shape=robot.grid.shape, camera_shape=robot.camera_shape if with_frames else None,
+        robot_type=robot.name,
+    )
+    if tuple(robot.grid.shape) != (policy.config.map_height, policy.config.map_width):
+        raise ValueError(f"The policy takes {policy.config.map_height}x{policy.config.map_width} maps, the robot gives {robot.grid.shape}")
+    write_lock = threading.Lock()
+    sync = None
+    if cfg.sync_every_min > 0:
+        from lerobot_uncgrasp.hub.sync import HubSync, SyncJob
+
+        job = SyncJob("dataset", root, cfg.repo_id, private=cfg.private, lock=write_lock)
+        sync = HubSync([job], every_s=60 * cfg.sync_every_min, api=hub_api).start()
+
+    stats = {"bins": 0, "attempts": 0, "successes": 0, "overridden": 0, "refused": 0, "errors": 0}
+    pending = len(writer.pending_attempts)
+    if pending:
+        logger.warning("Resuming: %d journaled attempts of an unfinished bin are ended as their own bin", pending)
+        with write_lock:
+            writer.end_episode()
+    stop = False
+    robot.connect()
+    progress = tqdm(total=cfg.num_bins * cfg.attempts_per_bin, desc="grasps", unit="grasp")
+    try:
+        for b in range(cfg.num_bins):
+            if stop:
+                break
+            if b > 0:
+                if hasattr(robot, "reset_bin"):
+                    robot.reset_bin()
+                elif keys("Refill the bin, then Enter (q to stop):") == "q":
+                    break
+            seed = getattr(robot, "scene_seed", None)
+            seed = -1 if seed is None else int(seed)
+            for i in range(cfg.attempts_per_bin):
+                obs = robot.get_observation()
+                if hasattr(policy, "set_online_step"):
+                    policy.set_online_step(stats["attempts"])
+                with torch.no_grad():
+                    action = policy.select_action(pre(observation_to_policy_batch(obs)), explore=explore)
+                sel = dict(policy.last_selection or {})
+                if bool(_scalar(sel.get("no_grasp"), 0.0)):
+                    logger.info("Bin %d: nothing graspable left", b)
+                    break
+                action = np.asarray(post(action), dtype=np.float32).reshape(-1)[:5]
+                error = False
+                try:
+                    robot.send_action(action)
+                except GraspRefused:
+                    stats["refused"] += 1
+                    error = True
+                outcome = robot.last_outcome
+                error = error or outcome.error is not None
+                success = bool(outcome.success)
+                if cfg.operator_labels and outcome.executed:
+                    label, stop = operator_label(success, keys, f"bin {b} grasp {i}")
+                    stats["overridden"] += int(label != success)
+                    success = label
+                remaining = int(robot.objects_remaining) if hasattr(robot, "objects_remaining") else -1
+                last = stop or remaining == 0 or i == cfg.attempts_per_bin - 1
+                pixel = sel.get("pixel")
+                pixel = np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64) if pixel is not None else np.zeros(2, np.int64)
+                raw_color, raw_depth = (obs.get("observation.images.camera_color"), obs.get("observation.camera_depth")) if with_frames else (None, None)
+                writer.add_attempt(GraspAttempt(
+                    maps=observation_to_maps(obs), action=action, success=success, pixel=pixel,
+                    q=_scalar(sel.get("q")), uncertainty=_scalar(sel.get("uncertainty")), ucb_ratio=_scalar(sel.get("delta"), 0.0),
+                    explore=explore, policy_step=stats["attempts"], error=error, objects_remaining=remaining, done=last,
+                    scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=cfg.task,
+                ))
+                stats["attempts"] += 1
+                stats["successes"] += int(success)
+                stats["errors"] += int(error)
+                progress.update(1)
+                progress.set_postfix(success=f"{stats['successes']}/{stats['attempts']}")
+                if last:
+                    break
+            with write_lock:
+                if writer.end_episode() is not None:
+                    stats["bins"] += 1
+                write_cell_metadata(root, robot)
+    finally:
+        progress.close()
+        with write_lock:
+            if writer.pending_attempts:
+                writer.end_episode()
+                stats["bins"] += 1
+            write_cell_metadata(root, robot)
+        if robot.is_connected:
+            robot.disconnect()
+        if sync is not None:
+            stats["synced"] = sync.stop(final_push=True)
+    if cfg.push_to_hub and writer.num_episodes > 0:
+        import tempfile
+
+        from lerobot_uncgrasp.hub.transfer import push_dataset
+
+        with tempfile.TemporaryDirectory() as tmp:
+            stats["pushed"] = push_dataset(root, cfg.repo_id, Path(tmp) / "stage", api=hub_api, private=cfg.private)
+    stats["root"] = str(root)
+    logger.info("Recorded %s", stats)
+    return stats
+
+
+def main(argv: list[str] | None = None) -> dict:
+    import draccus
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    register_third_party_plugins()
+    cfg = draccus.parse(config_class=RecordGraspsConfig, args=argv)
+    return record_grasps(cfg)
+
+
+if __name__ == "__main__":
+    main()

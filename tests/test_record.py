@@ -1,0 +1,141 @@
+"""`uncgrasp-record` on the twin (for real) and on the real driver (panda_py / pyrealsense2 STAND-INS
+of test_robot_real.py), with the operator's keys scripted through the injectable key source."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+
+import numpy as np
+import pytest
+from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
+
+from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
+from lerobot_uncgrasp.robot.record import RecordGraspsConfig, main, operator_label, record_grasps
+from lerobot_uncgrasp.workspace import WorkspaceGrid
+
+H, W = 24, 32
+SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
+
+
+@pytest.fixture(scope="module")
+def policy_dir(tmp_path_factory):
+    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+
+    d = tmp_path_factory.mktemp("ckpt") / "pretrained_model"
+    policy = UncGraspPolicy(UncGraspConfig(**SMALL))
+    pre, post = make_uncgrasp_pre_post_processors(policy.config)
+    policy.save_pretrained(d)
+    pre.save_pretrained(d)
+    post.save_pretrained(d)
+    return d
+
+
+@pytest.fixture
+def cell(tmp_path):
+    d = tmp_path / "cell"
+    shutil.copytree(load_cell().directory, d)
+    return d
+
+
+def twin_config(cell, tmp_path, **kw):
+    return FrankaSuctionCellSimConfig(
+        cell=str(cell), grid_height=H, grid_width=W, num_objects=3, seed=5, camera_width=160, camera_height=120,
+        calibration_dir=tmp_path / "calib", **kw,
+    )
+
+
+class ScriptedKeys:
+    """Stand-in for the operator at the terminal: answers prompts from a list, records them."""
+
+    def __init__(self, keys):
+        self.keys, self.prompts = list(keys), []
+
+    def __call__(self, prompt):
+        self.prompts.append(prompt)
+        return self.keys.pop(0) if self.keys else None
+
+
+def read_frames(root):
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset("local/test", root=root)
+    return ds, [ds[i] for i in range(len(ds))]
+
+
+def test_record_on_the_twin_writes_grasp_episodes_with_operator_overrides(policy_dir, cell, tmp_path):
+    cfg = RecordGraspsConfig(
+        robot=twin_config(cell, tmp_path), policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
+        num_bins=2, attempts_per_bin=3, strategy="ucb", ucb_schedule="cosine", operator_labels=True,
+    )
+    keys = ScriptedKeys(["s", "", "f", "x", "f"])  # "x" is no key: asked again
+    stats = record_grasps(cfg, keys=keys)
+    assert stats["bins"] == 2 and 2 <= stats["attempts"] <= 6
+    ds, frames = read_frames(tmp_path / "ds")
+    assert ds.num_episodes == 2 and len(frames) == stats["attempts"]
+    assert float(frames[0]["next.reward"]) == 1.0  # "s": the operator's label wins over the vacuum's
+    assert all(f["task"] == "ucb/epistemic/cosine" for f in frames)
+    grid = WorkspaceGrid().resized(H, W)
+    for f in frames:
+        row, col = (int(v) for v in f["grasp.pixel"])
+        np.testing.assert_allclose(grid.pixel_to_xy(row, col), f["action"][:2].numpy(), atol=1e-5)
+        assert np.isfinite(float(f["grasp.q"])) and f["observation.images.color"].shape == (3, H, W)
+        assert f["observation.images.camera_color"].shape == (3, 120, 160) and f["observation.camera_depth"].shape == (120, 160)
+    ends = [bool(f["next.done"]) for f in frames]
+    assert sum(ends) == 2 and ends[-1]
+    meta = json.loads((tmp_path / "ds" / "meta" / "uncgrasp_cell.json").read_text())
+    assert meta["robot_type"] == "franka_suction_cell_sim" and meta["camera"]["T_base_camera"][2][3] == 0.75
+    assert sum("vacuum says" in p for p in keys.prompts) == stats["attempts"] + 1
+
+
+def test_record_on_the_real_driver_with_stand_ins_counts_vacuum_outcomes(policy_dir, cell, tmp_path, monkeypatch):
+    log = []
+    panda_py, libfranka = make_panda_py(log)
+    monkeypatch.setitem(sys.modules, "panda_py", panda_py)
+    monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
+    monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())
+    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), grid_height=H, grid_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
+    cfg = RecordGraspsConfig(robot=robot_cfg, policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
+                             num_bins=2, attempts_per_bin=2, strategy="offline")
+    from lerobot.robots.utils import make_robot_from_config
+
+    robot = make_robot_from_config(robot_cfg)
+    real_connect = robot.connect
+
+    def connect_and_script_pump(calibrate=True):
+        real_connect(calibrate)
+        held = StandInPumpState(part_present=True, in_control_range=True, vacuum=500)
+        panda_py.pumps[-1].states = [held, held, held, StandInPumpState()]  # grasp 1 holds; grasp 2 drops it in transport
+    robot.connect = connect_and_script_pump
+    keys = ScriptedKeys(["q"])  # asked to refill the bin between bins: stop
+    stats = record_grasps(cfg, robot=robot, keys=keys)
+    assert stats == {**stats, "bins": 1, "attempts": 2, "successes": 1, "errors": 0}
+    assert keys.prompts == ["Refill the bin, then Enter (q to stop):"]
+    _, frames = read_frames(tmp_path / "ds")
+    assert [float(f["next.reward"]) for f in frames] == [1.0, 0.0] and not any(bool(f["grasp.explore"]) for f in frames)
+    assert not robot.is_connected
+
+
+def test_operator_label_keys():
+    assert operator_label(True, ScriptedKeys([""]), "g") == (True, False)
+    assert operator_label(True, ScriptedKeys(["f"]), "g") == (False, False)
+    assert operator_label(False, ScriptedKeys(["?", "s"]), "g") == (True, False)
+    assert operator_label(False, ScriptedKeys(["q"]), "g") == (False, True)
+    assert operator_label(True, ScriptedKeys([]), "g") == (True, False)  # no answer keeps the vacuum's label
+
+
+def test_cli_parses_the_robot_choice_and_records(policy_dir, cell, tmp_path):
+    stats = main([
+        "--robot.type=franka_suction_cell_sim", f"--robot.cell={cell}", f"--robot.grid_height={H}", f"--robot.grid_width={W}",
+        "--robot.num_objects=2", "--robot.camera_width=160", "--robot.camera_height=120", "--robot.include_camera_frames=false",
+        f"--robot.calibration_dir={tmp_path / 'calib'}", f"--policy_path={policy_dir}", "--repo_id=local/test",
+        f"--root={tmp_path / 'ds'}", "--attempts_per_bin=1", "--strategy=sac",
+    ])
+    assert stats["attempts"] == 1 and stats["bins"] == 1
+
+
+def test_bad_strategy_is_refused(cell, tmp_path):
+    with pytest.raises(ValueError, match="strategy"):
+        RecordGraspsConfig(robot=twin_config(cell, tmp_path), policy_path="x", strategy="greedy")

@@ -303,3 +303,23 @@ def test_unreachable_hub_is_reported_not_raised(tmp_path, checkpoint, monkeypatc
     job = SyncJob("checkpoint", checkpoint, "user/policy")
     sync = HubSync([job], every_s=60, retry_base_s=0.01, api=dead, staging_root=tmp_path / "s")
     assert sync.sync_now() is False and job.failures == 1 and "Error" in job.last_error
+
+
+def test_a_real_uncgrasp_checkpoint_round_trips_and_its_card_shows_the_uncertainty_settings(tmp_path):
+    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+
+    cfg = UncGraspConfig(map_height=24, map_width=32, device="cpu", trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8,
+                         critic="qr", num_quantiles=10, ucb_schedule="cosine")
+    policy = UncGraspPolicy(cfg)
+    src = tmp_path / "pretrained_model"
+    pre, post = make_uncgrasp_pre_post_processors(cfg)
+    policy.save_pretrained(src)
+    pre.save_pretrained(src)
+    staged = stage_checkpoint(src, tmp_path / "stage", "user/qr10")
+    card = (staged / "README.md").read_text()
+    assert "| critic | `qr` |" in card and "| num_quantiles | 10 |" in card and "| ucb_schedule | `cosine` |" in card
+    assert "| ensemble_size | 3 |" in card and "| uncertainty | `epistemic` |" in card
+    loaded = UncGraspPolicy.from_pretrained(str(pull_checkpoint(staged)))
+    for (name, a), (_, b) in zip(policy.state_dict().items(), loaded.state_dict().items(), strict=True):
+        assert torch.equal(a, b), name
+    assert (staged / "policy_preprocessor.json").is_file()

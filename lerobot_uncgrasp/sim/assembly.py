@@ -70,12 +70,21 @@ def assemble(scene):
     return model, data, driver, bodies, seals
 
 
+def _descends_from(model, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(model.body_parentid[body])
+    return False
+
+
 class FloatingCupDriver:
     """The cup alone on a mocap body: teleports through free space, moves with physics near contact."""
 
     def __init__(self, scene, model, data, cup: SuctionCupGripper, cup_body: int):
         self.scene, self.model, self.data = scene, model, data
         self.cup_body = cup_body
+        self.cup_bodies = [b for b in range(model.nbody) if _descends_from(model, b, cup_body)]
         self.cup_length = cup.length
         self.mocap = int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "cup_mocap")])
         self._eef = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cup.correct_naming("eef"))
@@ -124,7 +133,9 @@ class FloatingCupDriver:
         n_lift = max(1, math.ceil(lift_height / self.scene.config.lift_speed / dt))
         held = vacuum is not None
         for k in range(1, n_lift + 1):
-            self.data.mocap_pos[self.mocap] = start + [0.0, 0.0, lift_height * k / n_lift]
+            # A smooth (cosine) velocity profile, as an arm's trajectory would be: no jerk at the start.
+            s = 0.5 * (1.0 - math.cos(math.pi * k / n_lift))
+            self.data.mocap_pos[self.mocap] = start + [0.0, 0.0, lift_height * s]
             self._step()
             if held:
                 held = vacuum.holds(self.data)

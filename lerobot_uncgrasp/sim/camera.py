@@ -63,6 +63,7 @@ class D415DepthModel:
         """
         z = depth.astype(np.float64).copy()
         invalid = ~np.isfinite(z) | (z <= 0)
+        z_edges = z  # the depth field whose discontinuities break stereo matching
         if behind is not None and alpha is not None:
             see_through = (alpha < self.transparent_alpha_opaque) & (behind > z + 1e-3)
             # A semi-transparent surface sometimes gives texture to match; a clear one never does.
@@ -70,6 +71,7 @@ class D415DepthModel:
             draw = rng.uniform(size=z.shape)
             to_surface = draw < p_surface
             to_missing = (~to_surface) & (draw < p_surface + (1 - p_surface) * self.transparent_missing)
+            z_edges = np.where(see_through, behind, z)
             z = np.where(see_through & ~to_surface & ~to_missing, behind, z)
             invalid |= see_through & to_missing
         # Disparity noise at the native resolution, scaled to this image.
@@ -79,13 +81,13 @@ class D415DepthModel:
         z_noisy = f_native * self.baseline / np.maximum(disparity, 1e-6)
         # Invalid at depth discontinuities, on the far side (the matcher fails across them).
         jump = np.zeros_like(invalid)
-        dzx = np.diff(z, axis=1)  # z[:, j+1] - z[:, j]
-        dzy = np.diff(z, axis=0)
+        dzx = np.diff(z_edges, axis=1)  # z[:, j+1] - z[:, j]
+        dzy = np.diff(z_edges, axis=0)
         jump[:, 1:] |= dzx > self.edge_jump
         jump[:, :-1] |= -dzx > self.edge_jump
         jump[1:, :] |= dzy > self.edge_jump
         jump[:-1, :] |= -dzy > self.edge_jump
-        invalid |= jump | self._occlusion_shadow(z, camera) | (rng.uniform(size=z.shape) < self.dropout)
+        invalid |= jump | self._occlusion_shadow(z_edges, camera) | (rng.uniform(size=z.shape) < self.dropout)
         z_noisy = np.round(z_noisy / self.depth_unit) * self.depth_unit
         invalid |= (z_noisy < camera.depth_min) | (z_noisy > camera.depth_max)
         return np.where(invalid, 0.0, z_noisy).astype(np.float32)
@@ -136,7 +138,9 @@ class SimCamera:
         self._near, self._far = model.vis.map.znear * extent, model.vis.map.zfar * extent
 
     def render(self, data: mujoco.MjData, groups: tuple[int, ...], with_color: bool = True):
-        """(color (h, w, 3) uint8 or None, ideal depth (h, w) float64 metres) seeing only `groups`."""
+        """(color (h, w, 3) uint8 or None, ideal depth (h, w) float64 metres) seeing only `groups`.
+
+        MuJoCo does not write the depth of transparent geoms: this depth sees through them."""
         if self._model is None:
             raise RuntimeError("SimCamera.bind(model) must be called before render()")
         self._gl.make_current()
@@ -148,14 +152,13 @@ class SimCamera:
         mujoco.mjv_updateScene(self._model, data, opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
         mujoco.mjr_render(self._viewport, self._scene, self._ctx)
         mujoco.mjr_readPixels(self._rgb if with_color else None, self._zbuf, self._viewport, self._ctx)
-        zbuf = np.flipud(self._zbuf).astype(np.float64)
-        # OpenGL depth buffer -> metric distance along the optical axis (as mujoco.Renderer does).
-        depth = self._near / (1.0 - zbuf * (1.0 - self._near / self._far))
-        depth[zbuf >= 1.0] = 0.0
-        return (np.flipud(self._rgb).copy() if with_color else None), depth
+        return (np.flipud(self._rgb).copy() if with_color else None), self._linear_depth()
 
-    def render_geom_ids(self, data: mujoco.MjData, groups: tuple[int, ...]) -> np.ndarray:
-        """(h, w) int32 id of the geom seen at each pixel (-1 for none), seeing only `groups`."""
+    def render_geom_ids(self, data: mujoco.MjData, groups: tuple[int, ...], with_depth: bool = False):
+        """(h, w) int32 id of the geom seen at each pixel (-1 for none), seeing only `groups`.
+
+        Segmentation draws every geom opaque, so with `with_depth` it also returns the depth of
+        the nearest surface including transparent ones (the colour pass does not write their depth)."""
         self._gl.make_current()
         opt = mujoco.MjvOption()
         opt.geomgroup[:] = 0
@@ -167,7 +170,7 @@ class SimCamera:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
         try:
             mujoco.mjr_render(self._viewport, self._scene, self._ctx)
-            mujoco.mjr_readPixels(self._rgb, None, self._viewport, self._ctx)
+            mujoco.mjr_readPixels(self._rgb, self._zbuf if with_depth else None, self._viewport, self._ctx)
         finally:
             self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
             self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
@@ -178,7 +181,17 @@ class SimCamera:
             g = self._scene.geoms[i]
             if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and 0 <= g.segid < self._scene.ngeom + 1:
                 lut[g.segid + 1] = g.objid
-        return lut[np.clip(segid, 0, len(lut) - 1)]
+        ids = lut[np.clip(segid, 0, len(lut) - 1)]
+        if not with_depth:
+            return ids
+        return ids, self._linear_depth()
+
+    def _linear_depth(self) -> np.ndarray:
+        zbuf = np.flipud(self._zbuf).astype(np.float64)
+        # OpenGL depth buffer -> metric distance along the optical axis (as mujoco.Renderer does).
+        depth = self._near / (1.0 - zbuf * (1.0 - self._near / self._far))
+        depth[zbuf >= 1.0] = 0.0
+        return depth
 
     def close(self) -> None:
         if self._ctx is not None:

@@ -24,9 +24,14 @@ def _face_candidates(model, data, geom: int) -> list[tuple[np.ndarray, np.ndarra
     out = []
     if t == mujoco.mjtGeom.mjGEOM_BOX:
         for k in range(3):
+            i, j = [a for a in range(3) if a != k]
             for s in (1.0, -1.0):
                 n = s * R[:, k]
-                out.append((pos + n * size[k], n))
+                centre = pos + n * size[k]
+                out.append((centre, n))
+                # Off-centre points too, in case the centre is covered or next to a neighbour.
+                for di, dj in ((0.4, 0.0), (-0.4, 0.0), (0.0, 0.4), (0.0, -0.4)):
+                    out.append((centre + di * size[i] * R[:, i] + dj * size[j] * R[:, j], n))
     elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
         for s in (1.0, -1.0):
             n = s * R[:, 2]

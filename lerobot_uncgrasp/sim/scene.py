@@ -25,7 +25,6 @@ from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
 from lerobot_uncgrasp.sim.camera import (
     ALL_VISUAL_GROUPS,
     EMPTY_BIN_GROUPS,
-    OPAQUE_GROUPS,
     D415DepthModel,
     SimCamera,
     scale_intrinsics,
@@ -56,7 +55,7 @@ class SceneConfig:
     approach_standoff: float = 0.12  # pre-grasp distance along the approach axis
     approach_overshoot: float = 0.025  # depth limit beyond the commanded point
     approach_speed: float = 0.15
-    lift_speed: float = 0.4
+    lift_speed: float = 0.25  # mean speed of the (cosine-profiled) lift
     depth_model: D415DepthModel = field(default_factory=D415DepthModel)
     suction: SuctionParams | None = None  # None: from the cell's cup description
 
@@ -126,18 +125,33 @@ class BinScene:
         self._driver = None
 
     # ------------------------------------------------------------------ scene
-    def reset(self, seed: int | None = None, object_set: str | None = None, num_objects: int | None = None) -> None:
-        """A new scene: draw objects, drop them into the bin, settle. Same seed, same scene."""
+    def reset(
+        self,
+        seed: int | None = None,
+        object_set: str | None = None,
+        num_objects: int | None = None,
+        specs: list[ObjectSpec] | None = None,
+        poses: list[tuple[float, ...]] | None = None,
+    ) -> None:
+        """A new scene: draw objects, drop them into the bin, settle. Same seed, same scene.
+
+        `specs` replaces the random draw with given objects; `poses` (x, y, z, qw, qx, qy, qz in
+        the base frame, one per spec) places them instead of dropping them at random.
+        """
         self.rng = np.random.default_rng(seed)
         object_set = object_set or self.config.object_set
-        if num_objects is None:
-            lo, hi = self.config.num_objects
-            num_objects = int(self.rng.integers(lo, hi + 1))
-        self.specs = sample_object_specs(self.rng, object_set, int(num_objects))
+        if specs is None:
+            if num_objects is None:
+                lo, hi = self.config.num_objects
+                num_objects = int(self.rng.integers(lo, hi + 1))
+            specs = sample_object_specs(self.rng, object_set, int(num_objects))
+        if poses is not None and len(poses) != len(specs):
+            raise ValueError(f"Got {len(poses)} poses for {len(specs)} objects")
+        self.specs = list(specs)
         self.names = [f"obj{i}" for i in range(len(self.specs))]
         self.removed = [False] * len(self.specs)
         self._build()
-        self._drop_and_settle()
+        self._drop_and_settle(poses)
         self.last_frame, self.last_maps = None, None
 
     def _build(self) -> None:
@@ -148,6 +162,10 @@ class BinScene:
         self.model, self.data, self._driver, self._object_bodies, self._seals = assemble(self)
         self._cup_body = self._driver.cup_body
         self._sim_camera.bind(self.model)
+        m = self.model
+        self._cup_geoms = np.flatnonzero(np.isin(m.geom_bodyid, self._driver.cup_bodies) & (m.geom_contype > 0))
+        self._cup_contype = m.geom_contype[self._cup_geoms].copy()
+        self._cup_conaffinity = m.geom_conaffinity[self._cup_geoms].copy()
         self._qadr = [int(self.model.jnt_qposadr[self.model.body_jntadr[b]]) for b in self._object_bodies]
         self._vadr = [int(self.model.jnt_dofadr[self.model.body_jntadr[b]]) for b in self._object_bodies]
         self._obj_geoms = [np.flatnonzero(self.model.geom_bodyid == b) for b in self._object_bodies]
@@ -156,19 +174,38 @@ class BinScene:
             for geoms in self._obj_geoms for g in geoms if self.model.geom_group[g] == TRANSPARENT_VISUAL_GROUP
         }
 
-    def _drop_and_settle(self) -> None:
+    def _drop_and_settle(self, poses=None) -> None:
         m, d = self.model, self.data
         lx, ly = (s / 2 for s in self.cell.bin_inner_size)
         cx, cy, _ = self.cell.bin_center
         z = 0.03
+        # Drop in layers: objects of one layer do not overlap, the next layer starts above it.
+        layer: list[tuple[float, float, float]] = []
+        layer_z, layer_top = 0.0, 0.0
         for i, spec in enumerate(self.specs):
-            r = min(spec.radius, min(lx, ly) - 0.01)
-            x = cx + self.rng.uniform(-lx + r, lx - r)
-            y = cy + self.rng.uniform(-ly + r, ly - r)
-            q = self.rng.normal(size=4)
-            q /= np.linalg.norm(q)
-            z += 2 * max(spec.size) + 0.01
-            d.qpos[self._qadr[i]:self._qadr[i] + 3] = self.frame.to_world([x, y, z])
+            if poses is not None:
+                pose = np.asarray(poses[i], dtype=np.float64)
+                d.qpos[self._qadr[i]:self._qadr[i] + 3] = self.frame.to_world(pose[:3])
+                d.qpos[self._qadr[i] + 3:self._qadr[i] + 7] = pose[3:7] / np.linalg.norm(pose[3:7])
+                z = max(z, float(pose[2]))
+                continue
+            r = spec.bounding_radius
+            m_xy = min(r, min(lx, ly) - 0.005)
+            for _ in range(30):
+                x = self.rng.uniform(-lx + m_xy, lx - m_xy)
+                y = self.rng.uniform(-ly + m_xy, ly - m_xy)
+                if all(np.hypot(x - ox, y - oy) > r + orad for ox, oy, orad in layer):
+                    break
+            else:
+                layer, layer_z = [], layer_top + 0.005
+            if not layer:
+                layer_z = max(layer_z, 0.0)
+            layer.append((x, y, r))
+            zi = layer_z + r + 0.005
+            layer_top = max(layer_top, zi + r)
+            z = max(z, zi)
+            q = self._drop_orientation(spec)
+            d.qpos[self._qadr[i]:self._qadr[i] + 3] = self.frame.to_world([cx + x, cy + y, zi])
             d.qpos[self._qadr[i] + 3:self._qadr[i] + 7] = q
         mujoco.mj_forward(m, d)
         self._settle(self.config.settle_time + z / 2.0, min_time=0.3 + math.sqrt(2 * z / 9.81))
@@ -176,6 +213,29 @@ class BinScene:
         for i in range(len(self.specs)):
             if not self._in_bin(i):
                 self._remove(i)
+
+    def _drop_orientation(self, spec: ObjectSpec) -> np.ndarray:
+        """Boxes and cylinders fall roughly face down (as parts tipped from a tote do), with a random
+        yaw and a small tilt; everything else falls in a uniformly random orientation."""
+        if spec.kind not in ("box", "cylinder", "clear_box", "clear_cylinder"):
+            q = self.rng.normal(size=4)
+            return q / np.linalg.norm(q)
+        faces = 6 if "box" in spec.kind else 2
+        face = int(self.rng.integers(faces))
+        # Rotations putting each face down: identity, 180 deg about x, +-90 deg about x and y.
+        h = math.sqrt(0.5)
+        face_q = [(1, 0, 0, 0), (0, 1, 0, 0), (h, h, 0, 0), (h, -h, 0, 0), (h, 0, h, 0), (h, 0, -h, 0)][face]
+        yaw = self.rng.uniform(0, 2 * math.pi)
+        tilt_axis = self.rng.normal(size=3) * [1, 1, 0]
+        tilt_axis /= max(np.linalg.norm(tilt_axis), 1e-9)
+        tilt = self.rng.uniform(0, 0.2)
+        q = np.zeros(4)
+        q_yaw = np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])
+        q_tilt = np.concatenate([[math.cos(tilt / 2)], math.sin(tilt / 2) * tilt_axis])
+        tmp = np.zeros(4)
+        mujoco.mju_mulQuat(tmp, q_yaw, np.asarray(face_q, dtype=np.float64))
+        mujoco.mju_mulQuat(q, q_tilt, tmp)
+        return q / np.linalg.norm(q)
 
     def _settle(self, max_time: float, min_time: float = 0.05, vel_tol: float = 0.02) -> None:
         m, d = self.model, self.data
@@ -243,17 +303,16 @@ class BinScene:
         """One D415 frame: color (h, w, 3) uint8 and sensor depth (h, w) float32 metres (0 = invalid)."""
         self._require_scene()
         self._driver.clear_view()
-        color, ideal = self._sim_camera.render(self.data, ALL_VISUAL_GROUPS)
-        behind = alpha = None
+        # The colour pass sees through transparent geoms in depth (MuJoCo does not write it), so
+        # its depth is "what lies behind"; the surfaces themselves come from a segmentation pass.
+        color, behind = self._sim_camera.render(self.data, ALL_VISUAL_GROUPS)
+        ideal, alpha = behind, None
         live_transparent = [i for i, s in enumerate(self.specs) if s.transparent and not self.removed[i]]
         if live_transparent:
-            _, behind = self._sim_camera.render(self.data, OPAQUE_GROUPS, with_color=False)
-            ids = self._sim_camera.render_geom_ids(self.data, (TRANSPARENT_VISUAL_GROUP,))
+            ids, ideal = self._sim_camera.render_geom_ids(self.data, ALL_VISUAL_GROUPS, with_depth=True)
             alpha = np.ones(ideal.shape)
             for g, a in self._transparent_geoms.items():
                 alpha[ids == g] = a
-            # Only where the transparent surface is the nearest thing along the ray.
-            alpha[behind <= ideal + 1e-3] = 1.0
         depth = self.config.depth_model.apply(ideal, self.camera, self.rng, behind=behind, alpha=alpha)
         self.last_frame = (color, depth)
         return color, depth
@@ -263,6 +322,16 @@ class BinScene:
         color, depth = self.render()
         self.last_maps = project_to_grid(color, depth, self.camera, self.grid)
         return self.last_maps
+
+    def render_ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ideal depth (h, w) metres (no sensor model) and the object body id seen at each pixel
+        (-1 for the cell itself), for tests and label checks."""
+        self._require_scene()
+        self._driver.clear_view()
+        geoms, ideal = self._sim_camera.render_geom_ids(self.data, ALL_VISUAL_GROUPS, with_depth=True)
+        bodies = np.where(geoms >= 0, self.model.geom_bodyid[np.maximum(geoms, 0)], -1)
+        bodies[~np.isin(bodies, self._object_bodies)] = -1
+        return ideal, bodies
 
     def render_empty_bin(self) -> tuple[np.ndarray, np.ndarray]:
         """The same camera seeing only the cell (no objects), through the same depth model.
@@ -342,6 +411,8 @@ class BinScene:
             i = self._object_bodies.index(seal.body_id)
             vacuum = self._seals[i]
             vacuum.attach(self.data, seal.center, axis)
+            # The sealed lip is the weld now; its contact with the object would fight the weld.
+            self._set_cup_contacts(False)
             outcome.sealed, outcome.object_id = True, self.names[i]
             z0 = float(self.data.xpos[seal.body_id][2])
         held = driver.lift_and_hold(self.cell.lift_height, self.cell.hold_time_s, vacuum)
@@ -357,11 +428,17 @@ class BinScene:
                 outcome.tore_off = True
                 outcome.reason = f"tore off during the lift (peak load {vacuum.peak_ratio:.2f} of the vacuum's hold)"
         driver.retreat()
+        self._set_cup_contacts(True)
         self._settle(c.settle_after_grasp)
         for i in range(len(self.specs)):
             if not self.removed[i] and not self._in_bin(i):
                 self._remove(i)  # knocked out of the bin: gone
         return outcome
+
+    def _set_cup_contacts(self, enabled: bool) -> None:
+        geoms = self._cup_geoms
+        self.model.geom_contype[geoms] = self._cup_contype if enabled else 0
+        self.model.geom_conaffinity[geoms] = self._cup_conaffinity if enabled else 0
 
     def _require_scene(self) -> None:
         if self.model is None:

@@ -35,7 +35,7 @@ class SuctionParams:
     friction: float = 0.6  # lip/surface friction against shear
     rim_rays: int = 16
     compliance: float = 0.6  # share of the bellows length the lip can stretch over to conform
-    planarity_tol: float = 0.0025  # rim points' largest distance from their best-fit plane
+    planarity_tol: float = 0.0035  # rim points' largest distance from their best-fit plane (bellows conform)
     max_bulge: float = 0.003  # how far the surface inside the rim may rise into the cup
     max_seal_angle: float = math.radians(22.0)  # approach axis vs. surface normal
 
@@ -103,12 +103,12 @@ def evaluate_seal(model, data, origin: np.ndarray, axis: np.ndarray, max_distanc
         return SealResult(False, "no contact within the approach depth limit")
     contact = float(touched.min())
     reach = contact + params.compliance * params.bellows_length
-    if np.any(dists < 0) or np.any(dists > reach):
+    if np.any(dists < 0) or np.any(dists > contact + 0.05):
         return SealResult(False, "rim overhangs the surface (an edge or a gap under the lip)", contact_distance=contact)
     bodies = model.geom_bodyid[geoms]
     center_body = model.geom_bodyid[center_geom] if center_geom >= 0 else -1
     if np.any(bodies != bodies[0]) or center_body != bodies[0]:
-        return SealResult(False, "rim spans more than one object", contact_distance=contact)
+        return SealResult(False, "rim overhangs the object (the lip lands on more than one surface)", contact_distance=contact)
     body = int(bodies[0])
     if _is_static(model, body):
         return SealResult(False, "lip lands on the bin, not on an object", contact_distance=contact)
@@ -127,6 +127,8 @@ def evaluate_seal(model, data, origin: np.ndarray, axis: np.ndarray, max_distanc
                   normal=normal, angle=angle, planarity=planarity, bulge=bulge)
     if angle > params.max_seal_angle:
         return SealResult(False, f"approach {math.degrees(angle):.0f} deg off the surface normal", **common)
+    if np.any(dists > reach):
+        return SealResult(False, "rim overhangs the surface (the bellows cannot reach under the whole lip)", **common)
     if planarity > params.planarity_tol:
         return SealResult(False, f"surface under the rim not flat enough ({planarity * 1e3:.1f} mm)", **common)
     if bulge > params.max_bulge:

@@ -51,7 +51,8 @@ class BinArena(Arena):
         tray = find_elements(self.worldbody, "body", {"name": "tray"}, return_first=True)
         tray.set("pos", array_to_string(self.frame.to_world(cell.bin_center)))
         layout = {
-            "tray_floor": ([0, 0, -t], [lx + 2 * t, ly + 2 * t, t]),
+            # A thick floor: fast-falling objects must not tunnel through it.
+            "tray_floor": ([0, 0, -0.025], [lx + 2 * t, ly + 2 * t, 0.025]),
             "tray_wall_px": ([lx + t, 0, h], [t, ly + 2 * t, h]),
             "tray_wall_nx": ([-lx - t, 0, h], [t, ly + 2 * t, h]),
             "tray_wall_py": ([0, ly + t, h], [lx + 2 * t, t, h]),
@@ -65,10 +66,10 @@ class BinArena(Arena):
         # The stand reaches from the floor to just under the tray (and under the robot base at the origin).
         x_lo, x_hi = min(-0.25, cell.bin_center[0] - lx - 0.4), cell.bin_center[0] + lx + 0.4
         cx, half_x = (x_lo + x_hi) / 2, (x_hi - x_lo) / 2
-        stand_size = [half_x, ly + 0.4, (base_z - 2 * t) / 2]
+        stand_size = [half_x, ly + 0.4, (base_z - 0.05) / 2]
         for suffix in ("_col", "_vis"):
             geom = find_elements(self.worldbody, "geom", {"name": "stand" + suffix}, return_first=True)
-            geom.set("pos", array_to_string([cx, 0, (base_z - 2 * t) / 2]))
+            geom.set("pos", array_to_string([cx, 0, (base_z - 0.05) / 2]))
             geom.set("size", array_to_string(stand_size))
         pos, xyaxes, fovy = mujoco_camera_pose(camera, self.frame)
         cam = find_elements(self.worldbody, "camera", {"name": CAMERA_NAME}, return_first=True)

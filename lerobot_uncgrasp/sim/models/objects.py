@@ -54,9 +54,18 @@ class ObjectSpec:
         return self.rgba[3] < 0.999
 
     @property
-    def radius(self) -> float:
-        """Half of the largest horizontal extent, for placement."""
-        return float(max(self.size[:2]) if self.kind not in ("ball",) else self.size[0])
+    def bounding_radius(self) -> float:
+        """Radius of a sphere around the object (for collision-free drop placement)."""
+        k, sz = self.kind, self.size
+        if k == "ball":
+            return float(sz[0])
+        if k in ("cylinder", "clear_cylinder"):
+            return float(np.hypot(sz[0], sz[1]))
+        if k == "capsule":
+            return float(sz[0] + sz[1])
+        if k in ("l_block", "t_block"):
+            return float(np.hypot(sz[0] * 1.6, sz[2]))
+        return float(np.linalg.norm(sz))
 
 
 def _colour(rng: np.random.Generator, alpha: float = 1.0) -> tuple[float, float, float, float]:
@@ -67,11 +76,13 @@ def _colour(rng: np.random.Generator, alpha: float = 1.0) -> tuple[float, float,
 def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
     """Draw the size, colour, density and texture of one object of `kind`."""
     u = rng.uniform
+    # Regular objects expose faces at least 36 mm wide, so a 30 mm cup fits on every face.
     if kind == "box":
-        size = (u(0.015, 0.045), u(0.015, 0.04), u(0.01, 0.03))
+        size = (u(0.02, 0.045), u(0.02, 0.04), u(0.018, 0.03))
         return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
     if kind == "cylinder":
-        size = (u(0.016, 0.035), u(0.015, 0.04))  # radius, half-height
+        radius = u(0.02, 0.035)
+        size = (radius, u(0.01, 0.55 * radius))  # radius, half-height: squat, so they rest on a cap
         return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
     if kind == "clear_box":
         size = (u(0.02, 0.045), u(0.02, 0.04), u(0.012, 0.03))

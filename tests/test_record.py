@@ -139,3 +139,59 @@ def test_cli_parses_the_robot_choice_and_records(policy_dir, cell, tmp_path):
 def test_bad_strategy_is_refused(cell, tmp_path):
     with pytest.raises(ValueError, match="strategy"):
         RecordGraspsConfig(robot=twin_config(cell, tmp_path), policy_path="x", strategy="greedy")
+
+
+def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_dir, cell, tmp_path, monkeypatch):
+    import threading
+
+    import huggingface_hub.constants as hf_constants
+    from huggingface_hub import HfApi
+    from test_hub import StandInHub
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)  # the stand-in Hub lives on 127.0.0.1
+    hub = StandInHub()
+    threading.Thread(target=hub.serve_forever, daemon=True).start()
+    try:
+        cfg = RecordGraspsConfig(
+            robot=twin_config(cell, tmp_path, include_camera_frames=False), policy_path=str(policy_dir), repo_id="user/grasps",
+            root=str(tmp_path / "ds"), attempts_per_bin=2, strategy="ucb", push_to_hub=True,
+        )
+        stats = record_grasps(cfg, hub_api=HfApi(endpoint=hub.endpoint, token="hf_standin"))
+    finally:
+        hub.shutdown()
+        hub.server_close()
+    stored = hub.repos[("dataset", "user/grasps")]
+    assert stats["pushed"].startswith(hub.endpoint) and "meta/uncgrasp_cell.json" in stored
+    card = stored["README.md"].decode()
+    assert f"Frames: {stats['attempts']}" in card and "franka_suction_cell_sim" in card and "`ucb/epistemic/fixed`" in card
+
+
+def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(policy_dir, cell, tmp_path, monkeypatch):
+    from test_robot_real import StandInError
+
+    from lerobot_uncgrasp.robot.primitive import CommunicationLost
+
+    log = []
+    panda_py, libfranka = make_panda_py(log)
+    monkeypatch.setitem(sys.modules, "panda_py", panda_py)
+    monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
+    monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())
+    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), grid_height=H, grid_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
+    from lerobot.robots.utils import make_robot_from_config
+
+    robot = make_robot_from_config(robot_cfg)
+    real_connect = robot.connect
+
+    def connect_then_lose_the_link_on_the_second_grasp(calibrate=True):
+        real_connect(calibrate)
+        arm = panda_py.arms[-1]
+        arm.failures["move_to_joint_position"] = [None] * 3 + [StandInError("libfranka: UDP receive: Timeout")]
+        arm.failures["recover"] = [StandInError("libfranka: Network: connection lost")]
+    robot.connect = connect_then_lose_the_link_on_the_second_grasp
+    cfg = RecordGraspsConfig(robot=robot_cfg, policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
+                             attempts_per_bin=5, strategy="offline")
+    with pytest.raises(CommunicationLost):
+        record_grasps(cfg, robot=robot)
+    _, frames = read_frames(tmp_path / "ds")
+    assert len(frames) == 1 and bool(frames[0]["next.done"])  # the grasp before the fault, its bin closed
+    assert not robot.is_connected

@@ -146,6 +146,12 @@ def test_empty_bin_height_map_is_written_and_referenced(real_robot):
     h = np.load(path)
     assert h.shape == (24, 32) and np.nanmax(np.abs(h)) < 0.002 and np.isfinite(h).mean() > 0.9
     assert load_cell(real_robot.cell.directory).empty_bin_height_path == path
+    # With the map, the real cell can tell a clear bin (the paper's episode end) from one with objects.
+    real_robot.cell = load_cell(real_robot.cell.directory)
+    obs = real_robot.get_observation()
+    assert real_robot.bin_clear(obs) is True
+    obs["observation.height"][0, 10:14, 10:14] += 0.03  # a 12 x 12 mm, 3 cm high object
+    assert real_robot.bin_clear(obs) is False
 
 
 def test_board_cli_writes_a_printable_board(tmp_path):

@@ -365,7 +365,9 @@ def test_array_action_is_accepted_and_no_seal_is_a_failure(robot, stand_ins):
     robot.send_action(np.array([0.45, -0.05, 0.02, 0.0, 0.0], np.float32))
     out = robot.last_outcome
     assert not out.success and out.error is None and "vacuum_no_seal" in out.phases
-    assert calls(stand_ins.log)[-2:] == ["pump_stop", "move_to_joint_position"]
+    # Nothing on the cup after the lift: no transport, pump off, back to the observe pose.
+    assert calls(stand_ins.log)[-4:] == ["move_to_pose", "read_once", "pump_stop", "move_to_joint_position"]
+    assert out.phases[-3:] == ["lift", "pump_stop", "observe"] and out.note == "nothing held after the lift"
 
 
 @pytest.mark.parametrize(

@@ -58,6 +58,10 @@ class SuctionCellRobot(Robot):
         self._check_reachable(cmd)
         return cmd
 
+    def bin_clear(self, obs: dict) -> bool | None:
+        """Whether the bin in `obs` is empty (None: this cell cannot tell)."""
+        return None
+
     def _check_reachable(self, cmd: GraspCommand) -> None:
         """Hardware-specific checks (joint limits); raise GraspRefused. Nothing moves here."""
 

@@ -24,6 +24,7 @@ from datetime import timedelta
 import numpy as np
 
 from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.perception import project_to_grid
 from lerobot_uncgrasp.robot.base import SuctionCellRobot
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
@@ -180,6 +181,29 @@ class FrankaSuctionCell(SuctionCellRobot):
             return maps_to_observation(maps, color, depth)
         return maps_to_observation(maps)
 
+    def bin_clear(self, obs: dict) -> bool | None:
+        """True when nothing stands out of the empty-bin height map (`uncgrasp-calibrate empty-bin`)
+        by more than robot.json's clear_height over clear_min_area; None without that map."""
+        empty = self._empty_bin_height()
+        if empty is None:
+            return None
+        height = np.asarray(obs[OBS_HEIGHT], dtype=np.float32)[0]
+        mask = np.asarray(obs[OBS_MASK])[0] > 0.5
+        raised = mask & np.isfinite(empty) & (height - np.nan_to_num(empty) > self.settings.clear_height)
+        return bool(raised.sum() * self.grid.cell_size**2 < self.settings.clear_min_area)
+
+    def _empty_bin_height(self) -> np.ndarray | None:
+        path = self.cell.empty_bin_height_path
+        if path is None or not path.is_file():
+            return None
+        if getattr(self, "_empty_cache", (None, None))[0] != path:
+            h = np.load(path)
+            if h.shape != self.grid.shape:
+                logger.warning("Empty-bin map %s is %s, the grid %s: re-record it with uncgrasp-calibrate empty-bin", path, h.shape, self.grid.shape)
+                return None
+            self._empty_cache = (path, h)
+        return self._empty_cache[1]
+
     # ------------------------------------------------------------------ hardware calls
     def _stop_arm(self) -> None:
         try:
@@ -283,6 +307,12 @@ class FrankaSuctionCell(SuctionCellRobot):
             self._move_pose(plan.lift, s.speed_factor_approach, "lift", out)
             state = self._pump_call(self.pump.read_once, "read pump after lift")
             out.part_present_after_lift = bool(state.part_present)
+            if not out.part_present_after_lift:  # nothing on the cup: no transport, straight back
+                out.note = "nothing held after the lift"
+                out.vacuum_mbar = float(state.vacuum)
+                self._release(holding=False, out=out)
+                self._go_observe(out)
+                return out
             self._move_joints(joints["place"], s.speed_factor_transit, "place", out)
             state = self._pump_call(self.pump.read_once, "read pump after transport")
             out.part_present_after_transport = bool(state.part_present)

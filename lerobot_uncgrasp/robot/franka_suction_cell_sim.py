@@ -102,6 +102,9 @@ class FrankaSuctionCellSim(SuctionCellRobot):
             return maps_to_observation(maps, color, depth)
         return maps_to_observation(maps)
 
+    def bin_clear(self, obs: dict) -> bool | None:
+        return self.scene.objects_remaining == 0
+
     def _check_reachable(self, cmd: GraspCommand) -> None:
         reason = self.scene.check_action(cmd.as_array())
         if reason is not None:

@@ -174,8 +174,9 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
         root, cfg.repo_id, grid_shape=robot.grid.shape, camera_shape=robot.camera_shape if with_frames else None,
         robot_type=robot.name,
     )
-    if tuple(robot.grid.shape) != (policy.config.map_height, policy.config.map_width):
-        raise ValueError(f"The policy takes {policy.config.map_height}x{policy.config.map_width} maps, the robot gives {robot.grid.shape}")
+    policy_grid = getattr(policy.config, "grid", None)
+    if policy_grid is not None and policy_grid != robot.grid:
+        raise ValueError(f"The policy's maps live on {policy_grid}, the robot's on {robot.grid}: set --robot.grid_height/grid_width (and the cell) to match")
     write_lock = threading.Lock()
     sync = None
     if cfg.sync_every_min > 0:
@@ -206,6 +207,9 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
             seed = -1 if seed is None else int(seed)
             for i in range(cfg.attempts_per_bin):
                 obs = robot.get_observation()
+                if i > 0 and robot.bin_clear(obs):
+                    logger.info("Bin %d is clear", b)
+                    break
                 if hasattr(policy, "set_online_step"):
                     policy.set_online_step(stats["attempts"])
                 with torch.no_grad():

@@ -58,6 +58,8 @@ class RobotSettings:
     motion_timeout_s: float = 20.0  # watchdog on every blocking arm call
     gripper_timeout_s: float = 5.0  # watchdog on every blocking pump call
     recover_attempts: int = 2
+    clear_height: float = 0.01  # the bin counts as clear when nothing stands this far above the empty-bin map
+    clear_min_area: float = 0.0004  # ... over more than this area [m^2] (2 x 2 cm)
     joint_limit_margin: float = 0.05  # radians kept clear of every joint limit
     joint_limits_lower: tuple[float, ...] = (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)
     joint_limits_upper: tuple[float, ...] = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)

@@ -16,7 +16,6 @@ import numpy as np
 from lerobot_uncgrasp.workspace import WorkspaceGrid
 
 
-
 def _robots_dir() -> Path:
     """`robots/` of the source tree (editable installs), else the copy a wheel installs under
     `<prefix>/share/uncgrasp/robots`; `UNCGRASP_ROBOTS_DIR` overrides both."""

@@ -1,4 +1,5 @@
-"""LeRobot `RobotConfig`s of the suction cell: `franka_suction_cell` (real) and `franka_suction_cell_sim` (twin).
+"""LeRobot `RobotConfig`s of the suction cell: `franka_suction_cell` (real) and `franka_suction_cell_sim` (twin),
+and the `EnvConfig` `uncgrasp_cell` that runs either as the grasp env (`lerobot_uncgrasp.robot.env`).
 
 Both describe the same cell (`robots/<cell>/cell.json`) and expose the same observation and action
 features, so any command that takes `--robot.type=...` runs on either. LeRobot's
@@ -12,9 +13,12 @@ from dataclasses import dataclass, field
 
 from lerobot.cameras import CameraConfig
 from lerobot.cameras.realsense import RealSenseCameraConfig
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
 from lerobot.robots.config import RobotConfig
 
 from lerobot_uncgrasp.cell import DEFAULT_CELL
+from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 
 CAMERA_NAME = "d415"
 
@@ -90,3 +94,55 @@ class FrankaSuctionCellSimConfig(SuctionCellConfig):
     # Rendered camera resolution; None keeps the D415's (640 x 480). Intrinsics scale with it.
     camera_width: int | None = None
     camera_height: int | None = None
+
+
+@EnvConfig.register_subclass("uncgrasp_cell")
+@dataclass
+class UncGraspCellEnvConfig(EnvConfig):
+    """A cell robot (real or twin) as the grasp env of `lerobot-eval` and the online run:
+    `--env.type=uncgrasp_cell --env.robot.type=franka_suction_cell`. Same features and env
+    processor as the twin's `uncgrasp_bin`; the robot's grid follows map_height x map_width."""
+
+    robot: RobotConfig = field(default_factory=FrankaSuctionCellConfig)
+    task: str | None = "cell"
+    fps: int = 1
+    max_attempts: int = 25
+    map_height: int = 96
+    map_width: int = 128
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.robot, SuctionCellConfig):
+            raise ValueError(f"env.robot must be a suction-cell robot (franka_suction_cell[_sim]), got {type(self.robot).__name__}")
+        self.robot.grid_height, self.robot.grid_width = self.map_height, self.map_width
+        H, W = self.map_height, self.map_width
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
+            "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(H, W, 3)),
+            "height": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+            "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
+        }
+        self.features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+
+    @property
+    def package_name(self) -> str:
+        return "lerobot_uncgrasp.robot.env"
+
+    @property
+    def gym_id(self) -> str:
+        return f"uncgrasp_cell/{self.robot.type}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {"robot_config": self.robot, "max_attempts": self.max_attempts, "render_mode": "rgb_array"}
+
+    def get_env_processors(self):
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from lerobot_uncgrasp.sim.env_config import UncGraspEnvStateToMapsStep
+
+        return (
+            PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(self.map_height, self.map_width)]),
+            PolicyProcessorPipeline(steps=[]),
+        )

@@ -1,0 +1,94 @@
+"""`uncgrasp_cell`: a cell robot as the grasp env of the online run and `lerobot-eval`, on the twin
+for real and on the real driver with the panda_py / pyrealsense2 STAND-INS of test_robot_real.py."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
+
+from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig, UncGraspCellEnvConfig
+
+H, W = 24, 32
+INFO_KEYS = {"is_success", "grasp_success", "objects_total", "objects_remaining", "refused", "refusal_reason", "attempts"}
+
+
+@pytest.fixture
+def cell(tmp_path):
+    d = tmp_path / "cell"
+    shutil.copytree(load_cell().directory, d)
+    return d
+
+
+def highest_point(obs, grid):
+    height, mask = (obs["environment_state"][i * H * W:(i + 1) * H * W].reshape(H, W) for i in (0, 1))
+    row, col = np.unravel_index(np.argmax(np.where(mask > 0, height, -1)), (H, W))
+    x, y = grid.pixel_to_xy(row, col)
+    return np.array([x, y, height[row, col], 0.0, 0.0], np.float32)
+
+
+def test_twin_through_the_robot_interface_keeps_the_env_contract(cell, tmp_path):
+    from lerobot.envs.factory import make_env
+    from lerobot.envs.utils import preprocess_observation
+
+    robot = FrankaSuctionCellSimConfig(cell=str(cell), num_objects=2, camera_width=160, camera_height=120, calibration_dir=tmp_path / "c")
+    cfg = UncGraspCellEnvConfig(robot=robot, map_height=H, map_width=W, max_attempts=2)
+    vec = make_env(cfg, n_envs=1)[cfg.type][0]  # what lerobot-eval builds
+    obs, info = vec.reset(seed=[7])
+    assert obs["pixels"]["color"].shape == (1, H, W, 3) and obs["environment_state"].shape == (1, 2 * H * W)
+    env = vec.envs[0].unwrapped
+    batch = cfg.get_env_processors()[0](preprocess_observation(obs))
+    np.testing.assert_allclose(batch[OBS_HEIGHT][0, 0].numpy(), env.last_maps.height, atol=1e-6)
+    assert batch[OBS_MASK].shape == (1, 1, H, W) and batch["observation.images.color"].shape == (1, 3, H, W)
+    action = highest_point({k: v[0] for k, v in obs.items() if k == "environment_state"}, env.robot.grid)
+    obs, reward, terminated, truncated, info = vec.step(action[None])
+    assert reward[0] in (0.0, 1.0) and INFO_KEYS <= set(info) and "failure_reason" in info
+    assert env.attempts == 1 and env.robot.objects_remaining == 2 - int(reward[0])
+    vec.close()
+    assert not env.robot.is_connected
+
+
+def test_refused_grasp_is_a_zero_reward_step_that_moves_nothing(cell, tmp_path):
+    import lerobot_uncgrasp.robot.env  # noqa: F401  (registers the gym ids)
+
+    robot = FrankaSuctionCellSimConfig(cell=str(cell), num_objects=2, camera_width=160, camera_height=120, calibration_dir=tmp_path / "c")
+    cfg = UncGraspCellEnvConfig(robot=robot, map_height=H, map_width=W)
+    env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
+    env.reset(seed=1)
+    before = [s.position.round(6).tolist() for s in env.unwrapped.robot.scene.object_states()]
+    _, reward, terminated, truncated, info = env.step(np.array([0.9, 0.0, 0.05, 0.0, 0.0], np.float32))
+    assert reward == 0.0 and info["refused"] and "workspace" in info["refusal_reason"] and not terminated
+    assert [s.position.round(6).tolist() for s in env.unwrapped.robot.scene.object_states()] == before
+    env.close()
+
+
+def test_real_cell_env_asks_for_a_refill_when_the_bin_is_clear(cell, tmp_path, monkeypatch):
+    from lerobot_uncgrasp.robot.calibrate import write_empty_bin
+    from lerobot_uncgrasp.robot.env import CellRobotEnv
+
+    panda_py, libfranka = make_panda_py([])
+    monkeypatch.setitem(sys.modules, "panda_py", panda_py)
+    monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
+    monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())  # a floor and one 5 cm box
+    write_empty_bin(cell, np.zeros((H, W), np.float32))
+    prompts = []
+    cfg = UncGraspCellEnvConfig(robot=FrankaSuctionCellConfig(cell=str(cell), calibration_dir=tmp_path / "c"), map_height=H, map_width=W)
+    env = CellRobotEnv(robot_config=cfg.robot, keys=prompts.append)
+    obs, info = env.reset()
+    assert prompts == [] and info["objects_remaining"] == -1  # the box is there: no refill
+    held = StandInPumpState(part_present=True, in_control_range=True)
+    panda_py.pumps[-1].states = [held, held]
+    obs, reward, terminated, truncated, info = env.step(highest_point(obs, env.robot.grid))
+    assert reward == 1.0 and info["grasp_success"] and not terminated  # the stand-in camera still sees the box
+    env.robot.bin_clear = lambda obs: True  # as if the box were gone
+    _, _, terminated, _, info = env.step(highest_point(obs, env.robot.grid))
+    assert terminated and info["is_success"]
+    env.reset()
+    assert prompts == ["The bin is clear: refill it, then press Enter:"]
+    env.close()

@@ -65,9 +65,11 @@ class UncGraspConfig(PreTrainedConfig):
     temperature_init: float = 0.01  # entropy coefficient (exploration="sac" only)
     learn_temperature: bool = False  # tune it towards target_entropy
     target_entropy: float | None = None  # None: -2 (the number of orientation dimensions)
-    # Weight of the behaviour-cloning term towards target.action on dense data: the critic only
-    # ever sees the target action there, so it cannot tell the actor which other tilt is worse.
-    bc_weight: float = 1.0
+    # Weight of the behaviour-cloning term (squared error in rad^2) towards target.action on dense
+    # data: the critic only ever sees the target action there, so its slope in the action is
+    # extrapolation and the actor would exploit it (TD3+BC's argument); on a toy problem weight 1
+    # let the tilt drift 0.15 rad off the target, weight 10 about 0.08 rad.
+    bc_weight: float = 10.0
 
     # Bootstrap: each agent sees its own resampling of every batch ("bootstrap.weights" (B, N) in
     # the batch overrides it).

@@ -90,6 +90,11 @@ def run_online(cfg: OnlineConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     policy_cfg = online_policy_config(cfg)
     N = policy_cfg.ensemble_size
+    env_shape = (getattr(cfg.env, "map_height", None), getattr(cfg.env, "map_width", None))
+    if env_shape[0] is not None and env_shape != (policy_cfg.map_height, policy_cfg.map_width):
+        logger.info("env maps %s -> the policy's %dx%d", env_shape, policy_cfg.map_height, policy_cfg.map_width)
+        cfg.env.map_height, cfg.env.map_width = policy_cfg.map_height, policy_cfg.map_width
+        cfg.env.__post_init__()
     resume = last_checkpoint(out)
     start_step, init_path, optimizer_dirs = 0, cfg.policy.pretrained_path, {}
     if resume is not None:

@@ -1,0 +1,143 @@
+"""The whole loop at small scale on the twin (the README's demo, `make demo`):
+
+    python -m lerobot_uncgrasp.demo --output_dir=outputs/demo [--quick=true]
+
+1. pretraining data: regular bins rendered by the twin, heuristic labels (`uncgrasp-make-dataset`);
+2. offline training with LeRobot's own trainer (`lerobot-train --config_path=configs/offline_mv.json`);
+3. an online run with epistemic-adaptive UCB on hard bins (`uncgrasp-online`, Ray, N = 3 learners);
+4. evaluation of offline against online on held-out hard scenes, with the oracle and a random
+   grasp as references (`uncgrasp-eval`);
+5. plots and a short Markdown report: <output_dir>/report.md.
+
+Every step is skipped when its result is already there, so a rerun resumes. The scale is small
+(a few minutes of training on 2 CPU cores): the demo shows the machinery, not the paper's numbers.
+"""
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lerobot.configs import parser
+
+from lerobot_uncgrasp.eval.pipeline import ensure_dataset, run_online_strategy, train_offline, write_comparison
+from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
+from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class DemoConfig:
+    output_dir: Path = Path("outputs/demo")
+    quick: bool = False  # an even smaller run (a smoke test of the whole loop)
+    num_scenes: int = 16
+    grid_height: int = 48
+    grid_width: int = 64
+    camera_height: int = 240
+    camera_width: int = 320
+    critic: str = "mv"
+    offline_steps: int = 80
+    online_steps: int = 72  # per learner; 12 grasps at 6 steps per grasp
+    checkpoint_every: int = 24
+    eval_scene_seeds: list[int] = field(default_factory=lambda: [900_001])
+    eval_num_objects: int = 17
+    eval_max_attempts: int = 15
+    references: bool = True  # also evaluate the oracle and a random grasp
+    seed: int = 0
+
+    def __post_init__(self):
+        self.output_dir = Path(self.output_dir)
+        if self.quick:
+            self.num_scenes, self.offline_steps, self.online_steps, self.checkpoint_every = 4, 4, 12, 6
+            self.eval_max_attempts, self.eval_num_objects = 4, 8
+
+
+def run_demo(cfg: DemoConfig) -> Path:
+    out = cfg.output_dir
+    out.mkdir(parents=True, exist_ok=True)
+    timings = {}
+    t = time.time()
+    camera = (cfg.camera_height, cfg.camera_width)
+    dataset = ensure_dataset(out / "pretrain_dataset", "local/uncgrasp_demo_pretrain", cfg.num_scenes,
+                             (cfg.grid_height, cfg.grid_width), camera, seed=cfg.seed, log_dir=out / "logs")
+    timings["1. pretraining data"] = time.time() - t
+
+    t = time.time()
+    offline_path = train_offline(out / "offline", dataset, "local/uncgrasp_demo_pretrain", cfg.critic, cfg.offline_steps)
+    timings["2. offline training (lerobot-train)"] = time.time() - t
+
+    t = time.time()
+    cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width}
+    online_env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, **cam)
+    online_dir = out / "online"
+    summary = run_online_strategy(online_dir, offline_path, online_env, "ucb", "epistemic", "cosine",
+                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed)
+    timings["3. online run (uncgrasp-online)"] = time.time() - t
+
+    t = time.time()
+    eval_env = UncGraspBinEnvConfig(task="hard", num_objects=cfg.eval_num_objects, max_attempts=cfg.eval_max_attempts, **cam)
+    seeds = cfg.eval_scene_seeds
+    finals = {"offline": _cached_eval(out / "eval" / "offline", str(offline_path), eval_env, seeds, "offline")}
+    rows_path = out / "eval" / "online_curve" / "rows.json"
+    if rows_path.exists():
+        rows = json.loads(rows_path.read_text())
+    else:
+        rows = evaluate_curve([(s, str(p)) for s, p in list_checkpoints(online_dir)], eval_env, seeds,
+                              out / "eval" / "online_curve", method="online epistemic adaptive")
+        rows_path.write_text(json.dumps(rows, indent=2))
+    curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
+    finals["online epistemic adaptive"] = curve[-1]
+    if cfg.references:
+        for ref in ("oracle", "random"):
+            finals[ref] = _cached_eval(out / "eval" / ref, ref, eval_env, seeds, ref)
+    timings["4. evaluation (uncgrasp-eval)"] = time.time() - t
+
+    table = write_comparison(out / "results", finals, {"online epistemic adaptive": curve}, "demo: offline vs online")
+    maps = sorted((out / "eval").rglob("maps/*.png"))
+    lines = [
+        "# uncgrasp demo: offline pretraining, online epistemic-adaptive UCB, evaluation", "",
+        f"Pretraining: {cfg.num_scenes} regular scenes on a {cfg.grid_height}x{cfg.grid_width} grid; "
+        f"{cfg.offline_steps} offline steps of `lerobot-train` ({cfg.critic.upper()} critic, N = 3).",
+        f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of 10-17 objects "
+        f"({summary.get('grasps', '?')} grasps, {summary.get('grasps_per_minute', float('nan')):.1f} grasps/min, "
+        f"achieved ratio {summary.get('achieved_ratio', float('nan')):.2f}, online success rate while exploring "
+        f"{100 * summary.get('grasp_success_rate', float('nan')):.0f} %).",
+        f"Evaluation: scene seed(s) {seeds}, {cfg.eval_num_objects} hard objects, {cfg.eval_max_attempts} attempts, greedy.",
+        "", "This is a small-scale run on a CPU: it shows the whole loop working, not the paper's results "
+        "(see `uncgrasp-ablate` for those experiments).", "",
+        "## Results (rates in %)", "", table, "",
+        "![final](results/final.png)", "", "![curve](results/curves.png)", "",
+        "## Maps (reward map and normalised uncertainty maps)", "",
+        *[f"![{p.stem}]({p.relative_to(out)})" for p in maps[:4]], "",
+        "## Time per step (s)", "",
+        "| step | seconds |", "|---|---|", *[f"| {k} | {v:.0f} |" for k, v in timings.items()], "",
+    ]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    print(report.read_text())
+    return report
+
+
+def _cached_eval(out: Path, path: str, env_cfg, seeds, label: str) -> dict:
+    if (out / "metrics.json").exists():
+        return json.loads((out / "metrics.json").read_text())
+    return evaluate(path, env_cfg, seeds, out, label=label)
+
+
+@parser.wrap()
+def demo_main(cfg: DemoConfig) -> Path:
+    return run_demo(cfg)
+
+
+def main() -> None:
+    from lerobot.utils.utils import init_logging
+
+    init_logging()
+    demo_main()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,244 @@
+"""`uncgrasp-ablate`: the paper's experiments, one command each.
+
+    uncgrasp-ablate --experiment=uncertainty            # MV and QR: offline, sac, UCB epistemic /
+                                                        # aleatoric / total, epistemic adaptive
+    uncgrasp-ablate --experiment=data                   # epistemic adaptive, a checkpoint every 500 steps
+    uncgrasp-ablate --experiment=quantiles              # QR with K = 10, 20, 100
+    uncgrasp-ablate --experiment=uncertainty --quick    # the same at a scale that finishes in minutes
+
+Defaults are the paper's scale (300 pretraining scenes, 4000 offline + 3000 online steps, N = 3,
+2 evaluation scenes of 17 hard objects, 25 attempts). Every step is skipped when its result is on
+disk, so a rerun resumes. Each experiment writes `<work_dir>/<experiment>/`: report.md (the
+Markdown tables, the seeds and the commands), results.json, final.png and curves.png per group.
+"""
+
+import json
+import logging
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from lerobot.configs import parser
+
+from lerobot_uncgrasp.eval.pipeline import (
+    ensure_dataset,
+    method_name,
+    run_online_strategy,
+    train_offline,
+    write_comparison,
+)
+from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS, evaluate, evaluate_curve
+from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+
+logger = logging.getLogger(__name__)
+
+EXPERIMENTS = ("uncertainty", "data", "quantiles")
+# (strategy, uncertainty, schedule) of experiment 1, after the offline baseline.
+UNCERTAINTY_METHODS = [
+    ("sac", "epistemic", "fixed"),
+    ("ucb", "epistemic", "fixed"),
+    ("ucb", "aleatoric", "fixed"),
+    ("ucb", "total", "fixed"),
+    ("ucb", "epistemic", "cosine"),
+]
+
+
+@dataclass
+class AblateConfig:
+    experiment: str = "uncertainty"
+    work_dir: Path = Path("results/ablate")  # shared by the experiments: data, offline and online runs are reused
+    quick: bool = False
+    # Pretraining data (regular objects).
+    dataset_repo_id: str = "local/uncgrasp_pretrain_regular"
+    num_scenes: int = 300
+    grid_height: int | None = None  # None: the cell's 96 x 128
+    grid_width: int | None = None
+    camera_height: int | None = None  # None: the D415's 480 x 640
+    camera_width: int | None = None
+    # Offline and online training.
+    offline_steps: int = 4000
+    online_steps: int = 3000
+    checkpoint_every: int = 500
+    train_ratio: float = 6.0
+    num_actors: int = 1
+    critics: list[str] = field(default_factory=lambda: ["mv", "qr"])
+    quantiles: list[int] = field(default_factory=lambda: [10, 20, 100])
+    online_task: str = "hard"
+    online_min_objects: int = 10
+    online_max_objects: int = 17
+    # Evaluation.
+    eval_scene_seeds: list[int] = field(default_factory=lambda: list(DEFAULT_SCENE_SEEDS))
+    eval_repeats: int = 1
+    eval_num_objects: int = 17
+    eval_max_attempts: int = 25
+    seed: int = 0
+    num_cpus: int = 2
+
+    def __post_init__(self):
+        if self.experiment not in EXPERIMENTS:
+            raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.experiment!r}")
+        if self.quick:
+            apply_quick(self)
+        self.work_dir = Path(self.work_dir)
+
+
+# --quick: what changes where the user kept the default.
+QUICK = {
+    "work_dir": Path("results/ablate_quick"),
+    "num_scenes": 20,
+    "grid_height": 48,
+    "grid_width": 64,
+    "camera_height": 240,
+    "camera_width": 320,
+    "offline_steps": 60,
+    "online_steps": 48,
+    "checkpoint_every": 24,
+    "quantiles": [10, 20],
+    "eval_scene_seeds": [900_001],
+    "eval_max_attempts": 10,
+}
+
+
+def apply_quick(cfg: AblateConfig) -> None:
+    defaults = {f.name: (f.default_factory() if callable(f.default_factory) else f.default) for f in fields(AblateConfig)}
+    for name, value in QUICK.items():
+        if getattr(cfg, name) == defaults[name]:
+            setattr(cfg, name, value)
+
+
+class Experiment:
+    """Paths and the shared steps (dataset, offline checkpoints, online runs, evaluations)."""
+
+    def __init__(self, cfg: AblateConfig):
+        self.cfg = cfg
+        self.root = cfg.work_dir
+        self.out = cfg.work_dir / cfg.experiment
+        self.out.mkdir(parents=True, exist_ok=True)
+        grid = (cfg.grid_height, cfg.grid_width) if cfg.grid_height else None
+        camera = (cfg.camera_height, cfg.camera_width) if cfg.camera_height else None
+        self.dataset = ensure_dataset(self.root / "datasets" / "pretrain_regular", cfg.dataset_repo_id, cfg.num_scenes,
+                                      grid, camera, seed=cfg.seed, log_dir=self.root / "logs")
+        cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width} if camera else {}
+        self.online_env = UncGraspBinEnvConfig(task=cfg.online_task, num_objects=cfg.online_min_objects,
+                                               max_num_objects=cfg.online_max_objects, **cam)
+        self.eval_env = UncGraspBinEnvConfig(task=cfg.online_task, num_objects=cfg.eval_num_objects,
+                                             max_attempts=cfg.eval_max_attempts, **cam)
+
+    def offline(self, critic: str, quantiles: int | None = None) -> Path:
+        name = f"{critic}" + (f"_k{quantiles}" if quantiles else "")
+        extra = [f"--policy.num_quantiles={quantiles}"] if quantiles else []
+        return train_offline(self.root / "offline" / name, self.dataset, self.cfg.dataset_repo_id, critic,
+                             self.cfg.offline_steps, extra=extra)
+
+    def online(self, name: str, offline_path: Path, strategy: str, uncertainty: str, schedule: str) -> Path:
+        run_dir = self.root / "online" / name
+        run_online_strategy(run_dir, offline_path, self.online_env, strategy, uncertainty, schedule,
+                            online_steps=self.cfg.online_steps, checkpoint_every=self.cfg.checkpoint_every,
+                            seed=self.cfg.seed, train_ratio=self.cfg.train_ratio, num_actors=self.cfg.num_actors,
+                            num_cpus=self.cfg.num_cpus)
+        return run_dir
+
+    def evaluate(self, name: str, path: Path | str) -> dict:
+        out = self.root / "eval" / name
+        if (out / "metrics.json").exists():
+            return json.loads((out / "metrics.json").read_text())
+        return evaluate(str(path), self.eval_env, self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1,
+                        label=name)
+
+    def curve(self, name: str, run_dir: Path, offline_metrics: dict) -> list[dict]:
+        out = self.root / "eval" / f"{name}_curve"
+        if (out / "curve.csv").exists() and (out / "rows.json").exists():
+            rows = json.loads((out / "rows.json").read_text())
+        else:
+            rows = evaluate_curve([(s, str(p)) for s, p in list_checkpoints(run_dir)], self.eval_env,
+                                  self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1, method=name)
+            (out / "rows.json").write_text(json.dumps(rows, indent=2))
+        start = {"step": 0, **{k: v for k, v in offline_metrics.items() if k != "per_episode"}}
+        return [start, *rows]
+
+    def report(self, title: str, sections: list[tuple[str, str]]) -> Path:
+        c = self.cfg
+        lines = [f"# {title}", "", f"Scale: {c.num_scenes} pretraining scenes, {c.offline_steps} offline steps, "
+                 f"{c.online_steps} online steps per learner at {c.train_ratio:g} steps per grasp, N = 3 learners, "
+                 f"checkpoints every {c.checkpoint_every} steps{' (--quick)' if c.quick else ''}.",
+                 f"Online bins: {c.online_task}, {c.online_min_objects}-{c.online_max_objects} objects. Evaluation: "
+                 f"{len(c.eval_scene_seeds)} scene(s) of {c.eval_num_objects} {c.online_task} objects, "
+                 f"{c.eval_max_attempts} attempts, repeats {c.eval_repeats}, greedy policies.",
+                 f"Seeds: evaluation scenes {c.eval_scene_seeds}; pretraining seed {c.seed}; training scenes from 10000.",
+                 "", "Rates in %, mean ± std over scenes x repeats.", ""]
+        for heading, body in sections:
+            lines += [f"## {heading}", "", body, ""]
+        lines += ["Command: `uncgrasp-ablate --experiment=" + c.experiment + (" --quick" if c.quick else "") + "`", ""]
+        path = self.out / "report.md"
+        path.write_text("\n".join(lines))
+        return path
+
+
+def run_uncertainty(exp: Experiment) -> list[tuple[str, str]]:
+    sections = []
+    for critic in exp.cfg.critics:
+        offline_path = exp.offline(critic)
+        finals, curves = {"offline": exp.evaluate(f"{critic}_offline", offline_path)}, {}
+        for strategy, uncertainty, schedule in UNCERTAINTY_METHODS:
+            method = method_name(strategy, uncertainty, schedule)
+            name = f"{critic}_{method.replace(' ', '_')}"
+            run_dir = exp.online(name, offline_path, strategy, uncertainty, schedule)
+            curves[method] = exp.curve(name, run_dir, finals["offline"])
+            finals[method] = curves[method][-1]
+        table = write_comparison(exp.out / critic, finals, curves, f"{critic.upper()}-ConvSACs: uncertainty type")
+        sections.append((f"{critic.upper()}-ConvSACs (final checkpoint)", table + f"\n\n![final]({critic}/final.png) ![curves]({critic}/curves.png)"))
+    return sections
+
+
+def run_data(exp: Experiment) -> list[tuple[str, str]]:
+    critic = exp.cfg.critics[0]
+    offline_path = exp.offline(critic)
+    offline = exp.evaluate(f"{critic}_offline", offline_path)
+    name = f"{critic}_epistemic_adaptive"
+    rows = exp.curve(name, exp.online(name, offline_path, "ucb", "epistemic", "cosine"), offline)
+    write_comparison(exp.out, {f"step {r['step']}": r for r in rows}, {"epistemic adaptive": rows}, "amount of online data")
+    from lerobot_uncgrasp.eval.pipeline import markdown_table
+
+    table = markdown_table(rows, [("step", "online steps"), ("grasp_success_rate", "grasp success %"),
+                                  ("grasp_success_rate_std", "± std"), ("clearing_rate", "clearing %"),
+                                  ("clearing_rate_std", "± std"), ("attempts", "attempts")])
+    return [(f"{critic.upper()} epistemic adaptive over online steps", table + "\n\n![curves](curves.png)")]
+
+
+def run_quantiles(exp: Experiment) -> list[tuple[str, str]]:
+    finals, curves = {}, {}
+    for k in exp.cfg.quantiles:
+        offline_path = exp.offline("qr", quantiles=k)
+        offline = exp.evaluate(f"qr_k{k}_offline", offline_path)
+        name = f"qr_k{k}_epistemic_adaptive"
+        curves[f"K={k}"] = exp.curve(name, exp.online(name, offline_path, "ucb", "epistemic", "cosine"), offline)
+        finals[f"K={k} offline"] = offline
+        finals[f"K={k}"] = curves[f"K={k}"][-1]
+    table = write_comparison(exp.out, finals, curves, "QR-ConvSACs: number of quantile heads")
+    return [("QR heads (epistemic adaptive, final checkpoint)", table + "\n\n![final](final.png) ![curves](curves.png)")]
+
+
+def run_ablation(cfg: AblateConfig) -> Path:
+    exp = Experiment(cfg)
+    runner = {"uncertainty": run_uncertainty, "data": run_data, "quantiles": run_quantiles}[cfg.experiment]
+    titles = {"uncertainty": "Experiment 1: uncertainty type", "data": "Experiment 2: amount of online data",
+              "quantiles": "Experiment 3: quantile heads"}
+    path = exp.report(titles[cfg.experiment], runner(exp))
+    print(path.read_text())
+    return path
+
+
+@parser.wrap()
+def ablate_main(cfg: AblateConfig) -> Path:
+    return run_ablation(cfg)
+
+
+def main() -> None:
+    from lerobot.utils.utils import init_logging
+
+    init_logging()
+    ablate_main()
+
+
+if __name__ == "__main__":
+    main()

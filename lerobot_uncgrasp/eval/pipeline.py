@@ -1,0 +1,137 @@
+"""The steps an experiment chains, each skipped when its result is already on disk (so a killed
+experiment resumes): pretraining data -> offline training (LeRobot's own `lerobot-train`) ->
+online runs (`run_online`) -> evaluation (`evaluate`, `evaluate_curve`) -> tables and plots.
+
+`uncgrasp-ablate` and the demo are built from these.
+"""
+
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from lerobot_uncgrasp.eval.plots import plot_bars, plot_curves
+
+logger = logging.getLogger(__name__)
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONFIGS = REPO_ROOT / "configs"
+
+
+def _bin(name: str) -> str:
+    """A console script of this venv (next to the running python), else the PATH one."""
+    local = Path(sys.executable).parent / name
+    return str(local) if local.exists() else name
+
+
+def _run(cmd: list[str], log_path: Path) -> None:
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    logger.info("$ %s  (log: %s)", " ".join(cmd), log_path)
+    with open(log_path, "w") as log:
+        proc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if proc.returncode != 0:
+        tail = log_path.read_text()[-3000:]
+        raise RuntimeError(f"{cmd[0]} failed with exit code {proc.returncode}; the end of {log_path}:\n{tail}")
+
+
+def ensure_dataset(root: Path, repo_id: str, num_scenes: int, grid_shape: tuple[int, int] | None,
+                   camera_shape: tuple[int, int] | None = None, seed: int = 0, log_dir: Path | None = None,
+                   config: str = "make_dataset.json") -> Path:
+    """The pretraining dataset (regular objects) at `root`, made with `uncgrasp-make-dataset` if absent
+    or short (the tool resumes a partial one)."""
+    info = Path(root) / "meta" / "info.json"
+    if info.exists() and json.loads(info.read_text()).get("total_episodes", 0) >= num_scenes:
+        return Path(root)
+    cmd = [_bin("uncgrasp-make-dataset"), f"--config_path={CONFIGS / config}", f"--root={root}",
+           f"--repo_id={repo_id}", f"--num_scenes={num_scenes}", f"--seed={seed}"]
+    if grid_shape is not None:
+        cmd += [f"--grid_height={grid_shape[0]}", f"--grid_width={grid_shape[1]}"]
+    if camera_shape is not None:
+        cmd += [f"--camera_height={camera_shape[0]}", f"--camera_width={camera_shape[1]}"]
+    _run(cmd, Path(log_dir or Path(root).parent) / f"make_dataset_{Path(root).name}.log")
+    return Path(root)
+
+
+def train_offline(output_dir: Path, dataset_root: Path, dataset_repo_id: str, critic: str, steps: int,
+                  save_freq: int | None = None, extra: list[str] | None = None, seed: int = 1000) -> Path:
+    """Offline pretraining with `lerobot-train` and the offline config of `critic`; returns the
+    `pretrained_model` folder of its last checkpoint."""
+    last = Path(output_dir) / "checkpoints" / "last" / "pretrained_model"
+    done = Path(output_dir) / "checkpoints" / "last" / "training_state" / "training_step.json"
+    if done.exists() and json.loads(done.read_text())["step"] >= steps:
+        return last
+    if Path(output_dir).exists():  # a killed run: lerobot-train refuses an existing folder without resume
+        shutil.rmtree(output_dir)
+    cmd = [_bin("lerobot-train"), f"--config_path={CONFIGS / f'offline_{critic}.json'}",
+           f"--dataset.root={dataset_root}", f"--dataset.repo_id={dataset_repo_id}", f"--output_dir={output_dir}",
+           f"--steps={steps}", f"--save_freq={save_freq or steps}", f"--log_freq={max(1, min(100, steps // 10))}",
+           "--num_workers=0", "--policy.device=cpu", "--policy.push_to_hub=false", f"--seed={seed}",
+           f"--job_name=offline_{critic}", *(extra or [])]
+    _run(cmd, Path(output_dir).parent / f"{Path(output_dir).name}.log")
+    return last
+
+
+def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, strategy: str, uncertainty: str = "epistemic",
+                        schedule: str = "cosine", online_steps: int = 3000, checkpoint_every: int = 500, seed: int = 0,
+                        progress: bool = True, **overrides) -> dict:
+    """One `uncgrasp-online` run from an offline checkpoint (resumes / skips when already done)."""
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_uncgrasp.online.config import OnlineConfig
+    from lerobot_uncgrasp.online.run import run_online
+
+    policy_cfg = PreTrainedConfig.from_pretrained(str(policy_path))
+    policy_cfg.pretrained_path = Path(policy_path)
+    cfg = OnlineConfig(policy=policy_cfg, env=env_cfg, output_dir=Path(output_dir), strategy=strategy,
+                       uncertainty=uncertainty, ucb_schedule=schedule, online_steps=online_steps,
+                       checkpoint_every=checkpoint_every, seed=seed, progress=progress, **overrides)
+    return run_online(cfg)
+
+
+def method_name(strategy: str, uncertainty: str = "epistemic", schedule: str = "fixed") -> str:
+    if strategy != "ucb":
+        return strategy
+    return f"{uncertainty}" + (" adaptive" if schedule == "cosine" else "")
+
+
+def markdown_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
+    """rows of dicts -> a Markdown table; columns = [(key, header)]; floats as percentages where in [0, 1]."""
+    def fmt(key, v):
+        if isinstance(v, float):
+            if key.endswith("_std") or key.endswith("rate"):
+                return f"{100 * v:.1f}"
+            return f"{v:.3g}"
+        return str(v)
+
+    out = ["| " + " | ".join(h for _, h in columns) + " |", "|" + "---|" * len(columns)]
+    for r in rows:
+        out.append("| " + " | ".join(fmt(k, r.get(k, "")) for k, _ in columns) + " |")
+    return "\n".join(out)
+
+
+RESULT_COLUMNS = [
+    ("method", "method"),
+    ("grasp_success_rate", "grasp success %"),
+    ("grasp_success_rate_std", "± std"),
+    ("clearing_rate", "clearing %"),
+    ("clearing_rate_std", "± std"),
+    ("attempts", "attempts"),
+    ("successes", "successes"),
+    ("objects_removed", "removed"),
+    ("objects_total", "objects"),
+]
+
+
+def write_comparison(out_dir: Path, finals: dict[str, dict], curves: dict[str, list[dict]], title: str) -> str:
+    """results.json, bars.png, curves.png and the Markdown table of one comparison; returns the table."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "results.json").write_text(json.dumps({"final": finals, "curves": curves}, indent=2, default=str))
+    plot_bars(out_dir / "final.png", finals, title=title)
+    if curves:
+        plot_curves(out_dir / "curves.png", curves, title=title)
+    rows = [{"method": m, **{k: v for k, v in r.items() if k != "method"}} for m, r in finals.items()]
+    return markdown_table(rows, RESULT_COLUMNS)

@@ -167,6 +167,9 @@ def checkpoint(tmp_path) -> Path:
     """A LeRobot training output: run/checkpoints/000500/pretrained_model, `last` pointing at it."""
     ckpt = tmp_path / "run" / "checkpoints" / "000500" / "pretrained_model"
     ckpt.mkdir(parents=True)
+    (ckpt.parent / "training_state").mkdir()
+    (ckpt.parent / "training_state" / "training_step.json").write_text(json.dumps({"step": 500}))
+    (ckpt.parent / "training_state" / "online_state.json").write_text(json.dumps({"step": 500, "grasps": 812, "replay": [1, 2]}))
     policy_cfg = {"type": "uncgrasp", "num_agents": 3, "critic": "mv", "uncertainty": "epistemic", "delta_schedule": "cosine"}
     (ckpt / "config.json").write_text(json.dumps(policy_cfg))
     (ckpt / "train_config.json").write_text(json.dumps({"steps": 500, "batch_size": 12, "dataset": {"repo_id": "user/grasps"}}))
@@ -210,6 +213,7 @@ def test_checkpoint_round_trip_through_local_folders_in_hub_layout(checkpoint, t
     assert "library_name: lerobot" in card and "- user/grasps" in card
     assert "| num_agents | 3 |" in card and "| delta_schedule | `cosine` |" in card
     assert "| grasp_success_rate | 0.79 |" in card and '"steps": 500' in card
+    assert "- Training steps: 500" in card and "| online_run.grasps | 812 |" in card
     pulled = pull_checkpoint(staged)
     src = find_pretrained_model(checkpoint)
     for name in ("config.json", "model.safetensors", "train_config.json"):

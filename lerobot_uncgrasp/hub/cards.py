@@ -66,23 +66,27 @@ def _flatten(d: dict, prefix: str = "") -> dict:
 
 
 def render_model_card(
-    checkpoint_dir: Path, repo_id: str, metrics: dict | None = None, template: Path = MODEL_CARD, license: str = "apache-2.0"
+    checkpoint_dir: Path, repo_id: str, metrics: dict | None = None, template: Path = MODEL_CARD, license: str = "apache-2.0",
+    step: int | None = None,
 ) -> str:
-    """Model card for a checkpoint folder in Hub layout (config.json, train_config.json, ...)."""
+    """Model card for a checkpoint folder in Hub layout (config.json, and train_config.json from
+    lerobot-train or online_config.json from uncgrasp-online)."""
     checkpoint_dir = Path(checkpoint_dir)
     policy = _read_json(checkpoint_dir / "config.json")
-    train = _read_json(checkpoint_dir / "train_config.json")
+    train = _read_json(checkpoint_dir / "train_config.json") or _read_json(checkpoint_dir / "online_config.json")
     dataset = (train.get("dataset") or {}).get("repo_id") if isinstance(train.get("dataset"), dict) else None
     unc = uncertainty_settings(policy)
     table = "\n".join(f"| {k} | {_fmt(v)} |" for k, v in unc.items()) or "| (none found in config.json) | |"
-    excerpt = {k: train[k] for k in ("steps", "batch_size", "seed", "optimizer", "dataset", "env") if k in train}
+    excerpt_keys = ("steps", "online_steps", "strategy", "uncertainty", "ucb_schedule", "num_actors", "batch_size", "seed",
+                    "optimizer", "dataset", "env")
+    excerpt = {k: train[k] for k in excerpt_keys if k in train}
     if not excerpt:
         excerpt = policy
     return Template(template.read_text()).substitute(
         license=license,
         title=f"uncgrasp policy {repo_id}",
         policy_type=policy.get("type", "unknown"),
-        steps=train.get("steps", "unknown"),
+        steps=step if step is not None else train.get("steps", train.get("online_steps", "unknown")),
         dataset=f"[{dataset}](https://huggingface.co/datasets/{dataset})" if dataset else "not recorded",
         dataset_front_matter=f"datasets:\n- {dataset}" if dataset else "",
         created=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),

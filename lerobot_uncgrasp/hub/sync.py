@@ -8,6 +8,7 @@ A push is skipped when nothing changed since the last successful one.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import tempfile
@@ -88,7 +89,8 @@ class HubSync:
         """Push one job now if its content changed; True on success or nothing to do. Never raises."""
         try:
             source = self._source(job)
-            fingerprint = folder_fingerprint(source)
+            with job.lock if job.lock is not None else contextlib.nullcontext():  # not while a bin is folded in
+                fingerprint = folder_fingerprint(source)
             if fingerprint == job.last_fingerprint:
                 return True
             staging = self.staging_root / hashlib.sha1(f"{job.kind}:{job.repo_id}".encode()).hexdigest()[:12]

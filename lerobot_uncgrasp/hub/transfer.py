@@ -63,8 +63,20 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
                 shutil.copy2(f, out / f.name)
     if metrics:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
-    (out / "README.md").write_text(render_model_card(out, repo_id, metrics))
+    # A lerobot-train / uncgrasp-online checkpoint keeps its step (and the online run's state) beside pretrained_model/.
+    state_dir = src.parent / "training_state"
+    step = _read_json(state_dir / "training_step.json").get("step")
+    online = {k: v for k, v in _read_json(state_dir / "online_state.json").items() if isinstance(v, int | float | str | bool)}
+    card_metrics = {**({"online_run": online} if online else {}), **(metrics or {})}
+    (out / "README.md").write_text(render_model_card(out, repo_id, card_metrics, step=step))
     return out
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text()) if path.is_file() else {}
+    except json.JSONDecodeError:
+        return {}
 
 
 def stage_dataset(root: str | Path, out_dir: str | Path, repo_id: str, lock: threading.Lock | None = None) -> Path:

@@ -26,6 +26,15 @@ def quat_z_to(axis: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
+def set_physics_options(world, timestep: float) -> None:
+    """Pyramidal friction cones: 1.5x faster than robosuite's elliptic default with 17 objects, and
+    the suction hold (a weld) does not depend on the cone model."""
+    option = world.root.find("option")
+    option.set("timestep", str(timestep))
+    option.set("cone", "pyramidal")
+    option.set("impratio", "1")
+
+
 def add_objects_and_seals(world, scene, cup_root: str) -> list[str]:
     """Add the scene's objects to `world` and one inactive weld (the vacuum) per object."""
     roots = []
@@ -52,7 +61,7 @@ def assemble(scene):
 
         return assemble_arm(scene)
     world = MujocoWorldBase()
-    world.root.find("option").set("timestep", str(scene.config.timestep))
+    set_physics_options(world, scene.config.timestep)
     world.merge(BinArena(scene.cell, scene.camera, scene.frame))
     cup = SuctionCupGripper(diameter=scene.suction.diameter, bellows_length=scene.suction.bellows_length,
                             vacuum_pressure_kpa=scene.suction.vacuum_pressure_kpa)
@@ -98,6 +107,10 @@ class FloatingCupDriver:
     def _step(self) -> None:
         mujoco.mj_step(self.model, self.data)
         self.timing["physics_steps"] += 1
+
+    def step_physics(self) -> None:
+        """One physics step with the cup where it is (what settling uses)."""
+        self._step()
 
     def clear_view(self) -> None:
         self.data.mocap_pos[self.mocap] = [-1.0, 0.0, 2.0]

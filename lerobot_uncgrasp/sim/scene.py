@@ -157,7 +157,7 @@ class BinScene:
     def _build(self) -> None:
         from lerobot_uncgrasp.sim.assembly import assemble
 
-        if self._driver is not None:
+        if self._driver is not None and self.config.mode == "floating":
             self._driver.close()
         self.model, self.data, self._driver, self._object_bodies, self._seals = assemble(self)
         self._cup_body = self._driver.cup_body
@@ -238,12 +238,12 @@ class BinScene:
         return q / np.linalg.norm(q)
 
     def _settle(self, max_time: float, min_time: float = 0.05, vel_tol: float = 0.02) -> None:
-        m, d = self.model, self.data
+        m = self.model
         steps = int(max_time / m.opt.timestep)
         check = max(1, int(0.05 / m.opt.timestep))
         min_steps = int(min_time / m.opt.timestep)
         for k in range(steps):
-            mujoco.mj_step(m, d)
+            self._driver.step_physics()
             if k >= min_steps and k % check == 0 and self._max_object_speed() < vel_tol:
                 break
 
@@ -448,6 +448,10 @@ class BinScene:
         if self._driver is not None:
             self._driver.close()
             self._driver = None
+        task = getattr(self, "_arm_task", None)
+        if task is not None:
+            task.close()
+            self._arm_task = None
         if self._sim_camera is not None:
             self._sim_camera.close()
             self._sim_camera = None

@@ -3,7 +3,6 @@
      Geom groups: 0 = collision, 1 = visual. -->
 <mujoco model="bin_arena">
   <asset>
-    <texture builtin="gradient" height="256" rgb1=".9 .9 1." rgb2=".2 .3 .4" type="skybox" width="256"/>
     <texture name="floor_tex" type="2d" builtin="checker" rgb1=".25 .26 .28" rgb2=".3 .31 .33" width="256" height="256"/>
     <material name="floor_mat" texture="floor_tex" texrepeat="4 4" reflectance="0.0"/>
     <material name="tray_mat" rgba="0.62 0.64 0.68 1" specular="0.1" shininess="0.1"/>

@@ -327,3 +327,19 @@ def test_a_real_uncgrasp_checkpoint_round_trips_and_its_card_shows_the_uncertain
     for (name, a), (_, b) in zip(policy.state_dict().items(), loaded.state_dict().items(), strict=True):
         assert torch.equal(a, b), name
     assert (staged / "policy_preprocessor.json").is_file()
+
+
+def test_cli_stages_and_pushes_against_the_stand_in_hub(hub, checkpoint, dataset_root, tmp_path, monkeypatch, capsys):
+    from lerobot_uncgrasp.hub.cli import main
+
+    monkeypatch.setenv("HF_TOKEN", "hf_standin_token")
+    assert main(["stage-checkpoint", str(checkpoint), "user/p", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "README.md").is_file() and (tmp_path / "out" / "model.safetensors").is_file()
+    metrics = tmp_path / "m.json"
+    metrics.write_text(json.dumps({"clearing_rate": 0.92}))
+    assert main(["--endpoint", hub.endpoint, "push-checkpoint", str(checkpoint), "user/p", "--metrics", str(metrics)]) == 0
+    assert main(["--endpoint", hub.endpoint, "push-dataset", str(dataset_root), "user/grasps"]) == 0
+    assert json.loads(hub.repos[("model", "user/p")]["metrics.json"]) == {"clearing_rate": 0.92}
+    assert "meta/info.json" in hub.repos[("dataset", "user/grasps")]
+    assert main(["pull-checkpoint", str(tmp_path / "out")]) == 0
+    assert capsys.readouterr().out.strip().endswith(str(tmp_path / "out"))

@@ -126,7 +126,7 @@ class StandInPump:
         self.seal = True
 
     def vacuum(self, vacuum, timeout, profile=None):
-        self.log.append(("vacuum", (vacuum, timeout.total_seconds())))
+        self.log.append(("vacuum", (vacuum, timeout.total_seconds(), profile)))
         return self.seal  # libfranka: False when no vacuum builds up within the timeout
 
     def drop_off(self, timeout):
@@ -171,6 +171,7 @@ def make_panda_py(log):
 
     panda_py.Panda, panda_py.ik, panda_py.libfranka = Panda, stand_in_ik, libfranka
     libfranka.VacuumGripper = VacuumGripper
+    libfranka.VacuumGripperProductionSetupProfile = types.SimpleNamespace(kP0="kP0", kP1="kP1", kP2="kP2", kP3="kP3")
     return panda_py, libfranka
 
 
@@ -349,7 +350,8 @@ def test_grasp_success_runs_the_whole_primitive_in_order(robot, stand_ins):
         "move_to_joint_position",  # observe
     ]
     out = robot.last_outcome
-    assert out.success and out.reward == 1.0 and out.error is None
+    assert out.success and out.reward == 1.0 and out.error is None and out.vacuum_mbar == 600
+    assert [a for n, a in stand_ins.log if n == "vacuum"] == [(100, 1.0, "kP0")]  # robot.json: level, timeout, profile
     assert out.phases == ["pre_grasp", "contact", "vacuum_on", "lift", "place", "drop_off", "observe"]
     contact = [a for n, a in stand_ins.log if n == "move_to_pose"][0][0]
     # The cup axis (tool z) points along the approach direction of (alpha, beta).
@@ -471,3 +473,15 @@ def test_timeout_helper_raises_and_passes_errors_through():
     with pytest.raises(ZeroDivisionError):
         run_with_timeout(lambda: 1 / 0, 1.0, "divide")
     assert run_with_timeout(lambda: 3, 1.0, "three") == 3
+
+
+def test_min_vacuum_threshold_turns_a_weak_hold_into_a_failure(cell_dir, stand_ins):
+    settings = (cell_dir / "robot.json").read_text().replace('"min_vacuum_mbar": 0', '"min_vacuum_mbar": 400')
+    (cell_dir / "robot.json").write_text(settings)
+    r = make_robot(cell_dir)
+    r.connect()
+    weak = StandInPumpState(part_present=True, in_control_range=True, vacuum=250)
+    stand_ins.panda_py.pumps[-1].states = [weak, weak]
+    r.send_action(GOOD)
+    assert not r.last_outcome.success and r.last_outcome.vacuum_lost_in_transport and r.last_outcome.vacuum_mbar == 250
+    r.disconnect()

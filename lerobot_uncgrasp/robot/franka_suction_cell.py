@@ -318,8 +318,10 @@ class FrankaSuctionCell(SuctionCellRobot):
             out.part_present_after_transport = bool(state.part_present)
             out.in_control_range_after_transport = bool(state.in_control_range)
             out.vacuum_mbar = float(state.vacuum)
-            out.success = out.part_present_after_transport and (
-                out.in_control_range_after_transport or not s.success_requires_control_range
+            out.success = (
+                out.part_present_after_transport
+                and (out.in_control_range_after_transport or not s.success_requires_control_range)
+                and out.vacuum_mbar >= s.min_vacuum_mbar
             )
             out.vacuum_lost_in_transport = out.part_present_after_lift and not out.success
             if out.vacuum_lost_in_transport:
@@ -341,7 +343,10 @@ class FrankaSuctionCell(SuctionCellRobot):
     def _vacuum_on(self, out: GraspOutcome) -> None:
         s = self.settings
         try:
-            sealed = self._pump_call(lambda: self.pump.vacuum(s.vacuum_level, timedelta(seconds=s.vacuum_timeout_s)), "vacuum on")
+            profile = getattr(self._libfranka.VacuumGripperProductionSetupProfile, s.vacuum_profile)
+            sealed = self._pump_call(
+                lambda: self.pump.vacuum(s.vacuum_level, timedelta(seconds=s.vacuum_timeout_s), profile), "vacuum on"
+            )
         except CommunicationLost:
             raise
         except CellError as e:  # libfranka raises when no vacuum builds up: no seal, not a fault

@@ -54,7 +54,10 @@ class RobotSettings:
     vacuum_level: int = 100  # libfranka VacuumGripper.vacuum() setpoint, 0..255 (x 10 mbar)
     vacuum_timeout_s: float = 1.0
     drop_off_timeout_s: float = 1.0
+    # The pump's production-setup profile (P0..P3) holds its H1/H2 vacuum thresholds, which decide part_present.
+    vacuum_profile: str = "kP0"
     success_requires_control_range: bool = True  # success = part_present (and in_control_range)
+    min_vacuum_mbar: float = 0.0  # and, when > 0, at least this vacuum after transport
     motion_timeout_s: float = 20.0  # watchdog on every blocking arm call
     gripper_timeout_s: float = 5.0  # watchdog on every blocking pump call
     recover_attempts: int = 2
@@ -75,6 +78,8 @@ class RobotSettings:
         for name in ("vacuum_timeout_s", "drop_off_timeout_s", "motion_timeout_s", "gripper_timeout_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"robot settings: {name} must be positive, got {getattr(self, name)}")
+        if self.vacuum_profile not in ("kP0", "kP1", "kP2", "kP3"):
+            raise ValueError(f"robot settings: vacuum_profile must be kP0..kP3, got {self.vacuum_profile!r}")
         if not 0 <= self.vacuum_level <= 255:
             raise ValueError(f"robot settings: vacuum_level must be in 0..255, got {self.vacuum_level}")
         if len(self.observe_joints) != 7 or len(self.joint_limits_lower) != 7 or len(self.joint_limits_upper) != 7:

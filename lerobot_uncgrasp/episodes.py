@@ -72,6 +72,9 @@ SCENE_SEED = "episode.scene_seed"
 
 EPISODE_FPS = 1  # one attempt per "second": LeRobot needs an fps; timestamps are attempt indices
 DEFAULT_TASK = "pick the objects out of the bin"
+# Grasp episodes hold no videos; naming the backend keeps LeRobot from probing torchcodec (whose
+# failed load here prints pages of FFmpeg errors in every process that opens a dataset).
+VIDEO_BACKEND = "pyav"
 
 
 def grasp_episode_features(grid_shape: tuple[int, int], camera_shape: tuple[int, int] | None = None) -> dict:
@@ -345,7 +348,7 @@ class GraspEpisodeWriter:
         """The committed dataset, read-only (a LeRobotDataset)."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        return LeRobotDataset(self.repo_id, root=self.root)
+        return LeRobotDataset(self.repo_id, root=self.root, video_backend=VIDEO_BACKEND)
 
     # -- internals -----------------------------------------------------------------------------
 
@@ -385,7 +388,7 @@ class GraspEpisodeWriter:
         _atomic_write_json(marker, {"existed": existed, "files": files_before})
 
         if existed:
-            ds = LeRobotDataset.resume(self.repo_id, root=self.root)
+            ds = LeRobotDataset.resume(self.repo_id, root=self.root, video_backend=VIDEO_BACKEND)
         else:
             if self.root.exists():
                 shutil.rmtree(self.root)
@@ -397,6 +400,7 @@ class GraspEpisodeWriter:
                 robot_type=self.robot_type,
                 use_videos=False,
                 metadata_buffer_size=1,
+                video_backend=VIDEO_BACKEND,
             )
         for attempt in attempts:
             ds.add_frame(attempt.to_frame(self.features))

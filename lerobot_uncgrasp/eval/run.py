@@ -191,7 +191,8 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                 maps, pixel = grasper.maps(env)
                 m = env.unwrapped.last_maps
                 map_dir.mkdir(parents=True, exist_ok=True)
-                plot_map_figure(map_dir / f"{label or 'policy'}_scene{seed}.png", m.color, maps, m.mask, pixel,
+                stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", label or "policy")
+                plot_map_figure(map_dir / f"{stem}_scene{seed}.png", m.color, maps, m.mask, pixel,
                                 title=f"{label} scene {seed}".strip())
             terminated = truncated = False
             while not (terminated or truncated):

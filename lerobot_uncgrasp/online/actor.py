@@ -39,6 +39,20 @@ def _scalar(x, default=float("nan")) -> float:
     return float(np.asarray(x).reshape(-1)[0])
 
 
+def attempt_grasp(env, action: np.ndarray, actor_id: int = 0, seq: int = 0) -> tuple[bool, int, bool, bool, bool]:
+    """One grasp on the env: (success, objects_remaining, terminated, truncated, error).
+
+    An exception inside the grasp (a driver fault, a physics blow-up) is logged and counted as a
+    failed attempt that ends the bin (truncated), so the caller resets the scene."""
+    try:
+        _, reward, terminated, truncated, info = env.step(action)
+    except Exception:
+        logger.error("Actor %d: grasp %d raised; counted as failed, scene reset\n%s", actor_id, seq, traceback.format_exc())
+        return False, -1, False, True, True
+    success = bool(info.get("grasp_success", reward > 0))
+    return success, int(info.get("objects_remaining", -1)), bool(terminated), bool(truncated), False
+
+
 class GraspActor:
     def __init__(
         self,
@@ -120,15 +134,8 @@ class GraspActor:
                 scene = self.scene_seed_base + bins + 7919 * empty_resets
                 self.env.reset(seed=scene)
                 continue
-            error = False
-            try:
-                _, reward, terminated, truncated, info = self.env.step(action)
-                success = bool(info.get("grasp_success", reward > 0))
-                remaining = int(info.get("objects_remaining", -1))
-            except Exception:
-                logger.error("Actor %d: grasp %d raised; counted as failed, scene reset\n%s", self.actor_id, seq, traceback.format_exc())
-                error, success, remaining, terminated, truncated = True, False, -1, False, True
-                self.errors += 1
+            success, remaining, terminated, truncated, error = attempt_grasp(self.env, action, self.actor_id, seq)
+            self.errors += int(error)
             pixel = sel.get("pixel")
             pixel = (0, 0) if pixel is None else np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64)
             attempt = GraspAttempt(
@@ -159,8 +166,8 @@ class GraspActor:
         return {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}
 
 
-def make_grasp_actor(num_cpus: float = 0.5, **kwargs):
+def make_grasp_actor(num_cpus: float = 0.5, name: str | None = None, **kwargs):
     import ray
 
-    return ray.remote(max_restarts=-1, max_task_retries=0)(GraspActor).options(num_cpus=num_cpus).remote(**kwargs)
+    return ray.remote(max_restarts=-1, max_task_retries=0)(GraspActor).options(num_cpus=num_cpus, name=name).remote(**kwargs)
 

@@ -75,7 +75,7 @@ class Learner:
         self.last_info: dict = {}
 
     def _transition_batch(self, batch: dict) -> dict:
-        out = {k: torch.from_numpy(v) for k, v in batch.items()}
+        out = {k: torch.from_numpy(np.array(v)) for k, v in batch.items()}  # Ray hands out read-only arrays
         out[OBS_COLOR] = out[OBS_COLOR].float().div_(255.0)
         return out
 
@@ -130,11 +130,12 @@ class Learner:
         return self.step
 
 
-def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, **kwargs):
+def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, name: str | None = None, **kwargs):
+    """A restartable Ray actor; `name` lets an operator (or a test) find it with `ray.get_actor`."""
     import ray
 
     return (
         ray.remote(max_restarts=-1, max_task_retries=0)(Learner)
-        .options(num_gpus=num_gpus, num_cpus=num_cpus)
+        .options(num_gpus=num_gpus, num_cpus=num_cpus, name=name)
         .remote(**kwargs)
     )

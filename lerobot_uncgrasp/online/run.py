@@ -30,6 +30,8 @@ from lerobot_uncgrasp.uncertainty import ucb_delta
 
 logger = logging.getLogger(__name__)
 
+RAY_NAMESPACE = "uncgrasp"  # actors are named uncgrasp_learner_<j>, uncgrasp_actor_<k> in it
+
 
 def _start_ray(cfg: OnlineConfig) -> bool:
     """Join `ray_address`, or start a small local instance; returns whether we started it."""
@@ -39,9 +41,10 @@ def _start_ray(cfg: OnlineConfig) -> bool:
         return False
     env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads)}}
     if cfg.ray_address:
-        ray.init(address=cfg.ray_address, runtime_env=env, log_to_driver=True)
+        ray.init(address=cfg.ray_address, runtime_env=env, namespace=RAY_NAMESPACE)
     else:
-        ray.init(num_cpus=cfg.num_cpus, include_dashboard=False, runtime_env=env, log_to_driver=True, configure_logging=False)
+        ray.init(num_cpus=cfg.num_cpus, include_dashboard=False, runtime_env=env, namespace=RAY_NAMESPACE,
+                 configure_logging=False)
     return True
 
 
@@ -135,6 +138,7 @@ def run_online(cfg: OnlineConfig) -> dict:
             offline = {"repo_id": cfg.offline_dataset_repo_id, "root": cfg.offline_dataset_root}
             for j in range(N):
                 learners[j] = make_learner_actor(
+                    name=f"uncgrasp_learner_{j}",
                     num_gpus=num_gpus,
                     num_cpus=0.5 if num_gpus == 0 else 0.0,
                     agent=j,
@@ -157,6 +161,7 @@ def run_online(cfg: OnlineConfig) -> dict:
         actors, actor_runs = {}, {}
         for k in range(cfg.num_actors):
             actors[k] = make_grasp_actor(
+                name=f"uncgrasp_actor_{k}",
                 actor_id=k,
                 policy_cfg=policy_cfg,
                 init_path=init_path,

@@ -1,0 +1,84 @@
+"""The evaluation protocol: metrics by hand, the references and a checkpoint on the same tiny scene,
+files written (metrics.json, CSV, PNG, map figures), learning curves, the CLI."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate
+from lerobot_uncgrasp.eval.plots import normalise
+
+TINY_ENV = dict(task="hard", num_objects=4, max_attempts=3, camera_width=160, camera_height=120, map_height=24, map_width=32)
+
+
+def test_aggregate_by_hand():
+    a = EpisodeResult(scene_seed=1, repeat=0, attempts=4, successes=3, objects_total=4, objects_remaining=1)
+    b = EpisodeResult(scene_seed=2, repeat=0, attempts=2, successes=1, objects_total=5, objects_remaining=4)
+    m = aggregate([a, b])
+    assert m["grasp_success_rate"] == pytest.approx((0.75 + 0.5) / 2)
+    assert m["grasp_success_rate_std"] == pytest.approx(0.125)
+    assert m["clearing_rate"] == pytest.approx((3 / 4 + 1 / 5) / 2)
+    assert m["pooled_grasp_success_rate"] == pytest.approx(4 / 6)
+    assert (m["attempts"], m["successes"], m["objects_total"], m["objects_removed"], m["episodes"]) == (6, 4, 9, 4, 2)
+    with pytest.raises(ValueError):
+        aggregate([])
+
+
+def test_normalise_ignores_invalid_pixels():
+    m = np.array([[1.0, 3.0], [100.0, 2.0]])
+    mask = np.array([[True, True], [False, True]])
+    n = normalise(m, mask)
+    assert n[0, 0] == 0.0 and n[0, 1] == 1.0 and n[1, 0] == 0.0 and n[1, 1] == pytest.approx(0.5)
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+    from lerobot_uncgrasp.policy.processor_uncgrasp import make_uncgrasp_pre_post_processors
+
+    path = tmp_path_factory.mktemp("ckpt") / "checkpoints" / "000012" / "pretrained_model"
+    cfg = UncGraspConfig(map_height=24, map_width=32, trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
+    UncGraspPolicy(cfg).save_pretrained(path)
+    for p in make_uncgrasp_pre_post_processors(cfg):
+        p.save_pretrained(path)
+    return path
+
+
+def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkpoint):
+    from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
+    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+
+    env = UncGraspBinEnvConfig(**TINY_ENV)
+    results = {}
+    for method in ("oracle", "random", str(tiny_checkpoint)):
+        out = tmp_path / os.path.basename(method)
+        results[method] = m = evaluate(method, env, [900_001], out, map_scenes=1, progress=False)
+        assert 0.0 <= m["grasp_success_rate"] <= 1.0 and 0.0 <= m["clearing_rate"] <= 1.0
+        assert 1 <= m["attempts"] <= 3 and m["objects_total"] == m["per_episode"][0]["objects_total"]
+        assert json.loads((out / "metrics.json").read_text())["attempts"] == m["attempts"]
+        with open(out / "episodes.csv") as f:
+            assert len(list(csv.DictReader(f))) == 1
+        assert (out / "episodes.png").stat().st_size > 0
+    assert len({m["objects_total"] for m in results.values()}) == 1  # the same arrangement for everyone
+    assert results[str(tiny_checkpoint)]["method"] == "step 12"
+    assert list((tmp_path / "pretrained_model" / "maps").glob("*.png"))  # reward + uncertainty maps
+    rows = evaluate_curve([(12, str(tiny_checkpoint))], env, [900_001], tmp_path / "curve", progress=False)
+    assert rows[0]["step"] == 12 and (tmp_path / "curve" / "curve.png").exists() and (tmp_path / "curve" / "curve.csv").exists()
+
+
+def test_cli_evaluates_the_oracle(tmp_path):
+    out = tmp_path / "oracle"
+    cmd = [sys.executable, "-m", "lerobot_uncgrasp.eval.run", "--policy.path=oracle", "--scene_seeds=[900002]",
+           *[f"--env.{k}={v}" for k, v in TINY_ENV.items()], f"--output_dir={out}", "--progress=false"]
+    done = subprocess.run(cmd, env=dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl"), capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["method"] == "oracle" and m["scene_seeds"] == [900002] and m["task"] == "hard"
+    assert {"grasp_success_rate", "clearing_rate", "attempts", "objects_total", "grasp_success_rate_std"} <= set(m)

@@ -1,0 +1,127 @@
+"""The online pipeline end to end on Ray with the twin, at a tiny scale: checkpoints in LeRobot's
+layout, the ratio, a learner killed mid-run, the driver SIGKILLed and rerun, grasp faults."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from lerobot_uncgrasp.episodes import load_grasp_attempts
+
+pytestmark = pytest.mark.timeout(420)
+
+TINY_POLICY = dict(map_height=24, map_width=32, trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
+TINY_ENV = dict(task="hard", num_objects=4, camera_width=160, camera_height=120, map_height=24, map_width=32)
+
+
+def _wait_for(path, timeout, proc=None):
+    t0 = time.time()
+    while not path.exists():
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"process ended (rc {proc.returncode}) before {path} appeared")
+        if time.time() - t0 > timeout:
+            raise AssertionError(f"{path} did not appear within {timeout} s")
+        time.sleep(0.2)
+
+
+def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
+    import ray
+
+    from lerobot_uncgrasp.online.config import OnlineConfig
+    from lerobot_uncgrasp.online.run import RAY_NAMESPACE, run_online
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+
+    out = tmp_path / "run"
+    cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
+                       online_steps=18, checkpoint_every=6, sync_every=3, progress=False, log_every_s=0.3)
+    result = {}
+    runner = threading.Thread(target=lambda: result.update(run_online(cfg)))
+    runner.start()
+    _wait_for(out / "checkpoints" / "000006" / "pretrained_model" / "model.safetensors", 300)
+    ray.kill(ray.get_actor("uncgrasp_learner_1", namespace=RAY_NAMESPACE), no_restart=False)  # Ray restarts it
+    runner.join(timeout=300)
+    assert not runner.is_alive() and result, "the online run did not finish"
+
+    assert result["restarts"]["learners"] >= 1
+    assert result["grasps"] == 3 and result["learner_step"] == 18  # 18 steps at 6 per grasp
+    assert 5.0 <= result["achieved_ratio"] <= 6.0
+    assert result["grasps_per_minute"] > 0
+    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps == [6, 12, 18]
+    last = out / "checkpoints" / "last"
+    assert last.is_symlink() and last.resolve().name == "000018"
+    assert (last / "training_state" / "learner_2" / "optimizer_state.safetensors").exists()
+    policy = UncGraspPolicy.from_pretrained(str(last / "pretrained_model"))
+    assert policy.config.ensemble_size == 3 and policy.config.exploration == "ucb" and policy.config.ucb_schedule == "cosine"
+    H, W = TINY_POLICY["map_height"], TINY_POLICY["map_width"]
+    batch = {"observation.images.color": torch.rand(1, 3, H, W), "observation.height": torch.rand(1, 1, H, W) * 0.05,
+             "observation.valid_mask": torch.ones(1, 1, H, W)}
+    assert torch.isfinite(policy.select_action(batch)).all()
+    # the three learners trained different agents: the saved ensemble members differ
+    assert not torch.equal(policy.agent_state_dict(0)[next(iter(policy.agent_state_dict(0)))],
+                           policy.agent_state_dict(1)[next(iter(policy.agent_state_dict(1)))])
+    attempts = load_grasp_attempts(out / "replay" / "actor_00")
+    assert len(attempts) == 3 and all(a.task.endswith("(ucb/epistemic/cosine)") for a in attempts)
+    assert attempts[0].ucb_ratio == pytest.approx(1.0)  # delta at step 0 of the cosine schedule
+    lines = (out / "metrics.jsonl").read_text().splitlines()
+    assert lines and {"grasps", "ratio", "success_rate", "delta"} <= set(json.loads(lines[-1]))
+
+    # the same run again: already finished, nothing added
+    again = run_online(cfg)
+    assert again["grasps"] == 3 and len(load_grasp_attempts(out / "replay" / "actor_00")) == 3
+
+
+def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "lerobot_uncgrasp.online.run", "--policy.type=uncgrasp",
+           *[f"--policy.{k}={json.dumps(v) if isinstance(v, list) else v}" for k, v in TINY_POLICY.items()],
+           "--env.type=uncgrasp_bin", *[f"--env.{k}={v}" for k, v in TINY_ENV.items()],
+           "--strategy=sac", "--online_steps=24", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
+           f"--output_dir={out}"]
+    env = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl")
+    log = open(tmp_path / "first.log", "w")
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        _wait_for(out / "checkpoints" / "000006" / "training_state" / "online_state.json", 300, proc)
+        time.sleep(1.0)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and everything it started
+        proc.wait()
+    before = load_grasp_attempts(out / "replay" / "actor_00")
+    assert 1 <= len(before) <= 4
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=360)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    summary = json.loads((out / "online_summary.json").read_text())
+    assert summary["learner_step"] == 24 and summary["grasps"] == 4
+    after = load_grasp_attempts(out / "replay" / "actor_00")
+    assert len(after) == 4  # nothing duplicated or lost
+    for a, b in zip(before, after, strict=False):  # the attempts of the killed run are kept as they were
+        np.testing.assert_array_equal(a.maps.height, b.maps.height)
+        np.testing.assert_allclose(a.action, b.action)
+    assert (out / "checkpoints" / "last").resolve().name == "000024"
+
+
+class _FaultyCell(gym.Wrapper):
+    """A stand-in for a cell whose driver faults on one grasp (hardware cannot fault on cue here)."""
+
+    def step(self, action):
+        raise RuntimeError("vacuum pump timeout")
+
+
+def test_a_grasp_that_raises_is_a_failed_attempt_that_ends_the_bin():
+    from lerobot_uncgrasp.online.actor import attempt_grasp
+
+    env = _FaultyCell(gym.make("CartPole-v1"))
+    env.reset(seed=0)
+    success, remaining, terminated, truncated, error = attempt_grasp(env, np.zeros(5, np.float32))
+    assert (success, terminated, truncated, error) == (False, False, True, True)

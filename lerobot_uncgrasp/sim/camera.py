@@ -61,24 +61,26 @@ class D415DepthModel:
         behind: ideal depth with transparent objects hidden; alpha: (h, w) opacity of the
         transparent surface seen at each pixel (1 where opaque).
         """
-        z = depth.astype(np.float64).copy()
+        f32 = np.float32
+        z = depth.astype(f32)  # a copy
         invalid = ~np.isfinite(z) | (z <= 0)
         z_edges = z  # the depth field whose discontinuities break stereo matching
         if behind is not None and alpha is not None:
+            behind = behind.astype(f32)
             see_through = (alpha < self.transparent_alpha_opaque) & (behind > z + 1e-3)
             # A semi-transparent surface sometimes gives texture to match; a clear one never does.
             p_surface = np.clip((alpha - 0.4) / (self.transparent_alpha_opaque - 0.4), 0.0, 1.0) * 0.6
-            draw = rng.uniform(size=z.shape)
+            draw = rng.random(size=z.shape, dtype=f32)
             to_surface = draw < p_surface
             to_missing = (~to_surface) & (draw < p_surface + (1 - p_surface) * self.transparent_missing)
             z_edges = np.where(see_through, behind, z)
             z = np.where(see_through & ~to_surface & ~to_missing, behind, z)
             invalid |= see_through & to_missing
         # Disparity noise at the native resolution, scaled to this image.
-        f_native = camera.fx * self.native_width / camera.width
-        disparity = f_native * self.baseline / np.maximum(z, 1e-6)
-        disparity = disparity + rng.normal(0.0, self.subpixel_rms, size=z.shape)
-        z_noisy = f_native * self.baseline / np.maximum(disparity, 1e-6)
+        f_native = f32(camera.fx * self.native_width / camera.width * self.baseline)
+        disparity = f_native / np.maximum(z, f32(1e-6))
+        disparity += rng.standard_normal(size=z.shape, dtype=f32) * f32(self.subpixel_rms)
+        z_noisy = f_native / np.maximum(disparity, f32(1e-6))
         # Invalid at depth discontinuities, on the far side (the matcher fails across them).
         jump = np.zeros_like(invalid)
         dzx = np.diff(z_edges, axis=1)  # z[:, j+1] - z[:, j]
@@ -87,17 +89,26 @@ class D415DepthModel:
         jump[:, :-1] |= -dzx > self.edge_jump
         jump[1:, :] |= dzy > self.edge_jump
         jump[:-1, :] |= -dzy > self.edge_jump
-        invalid |= jump | self._occlusion_shadow(z_edges, camera) | (rng.uniform(size=z.shape) < self.dropout)
-        z_noisy = np.round(z_noisy / self.depth_unit) * self.depth_unit
+        invalid |= jump | self._occlusion_shadow(z_edges, camera)
+        if self.dropout > 0:
+            invalid |= rng.random(size=z.shape, dtype=f32) < self.dropout
+        z_noisy = np.round(z_noisy / f32(self.depth_unit)) * f32(self.depth_unit)
         invalid |= (z_noisy < camera.depth_min) | (z_noisy > camera.depth_max)
-        return np.where(invalid, 0.0, z_noisy).astype(np.float32)
+        z_noisy[invalid] = 0.0
+        return z_noisy
 
     def _occlusion_shadow(self, z: np.ndarray, camera: CameraSpec) -> np.ndarray:
         """Pixels the second imager (at +baseline along x) cannot see: a nearer point k pixels to
-        the right whose disparity exceeds this one's by at least k hides them."""
-        disp = camera.fx * self.baseline / np.maximum(z, 1e-6)
+        the right whose disparity exceeds this one's by at least k hides them. Points out of the
+        sensor's range are invalid anyway and count as the farthest valid depth."""
+        zc = np.clip(z, camera.depth_min, camera.depth_max)
+        in_range = (z >= camera.depth_min) & (z <= camera.depth_max)
+        if not np.any(in_range):
+            return np.zeros(z.shape, dtype=bool)
+        zc[~in_range] = zc[in_range].max()
+        disp = np.float32(camera.fx * self.baseline) / zc
         shadow = np.zeros(z.shape, dtype=bool)
-        max_shift = int(np.ceil(np.nanmax(disp) - np.nanmin(disp)))
+        max_shift = int(np.ceil(disp.max() - disp.min()))
         for k in range(1, min(max_shift, z.shape[1] - 1) + 1):
             shadow[:, :-k] |= disp[:, k:] - disp[:, :-k] >= k
         return shadow
@@ -123,6 +134,7 @@ class SimCamera:
         self._gl.make_current()
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.camera.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.camera.height)
+        model.vis.quality.offsamples = 0  # no multisampling: exact per-pixel depth (a resolve would blend edges)
         if self._ctx is not None:
             self._ctx.free()
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)

@@ -55,7 +55,7 @@ class SceneConfig:
     approach_standoff: float = 0.12  # pre-grasp distance along the approach axis
     approach_overshoot: float = 0.025  # depth limit beyond the commanded point
     approach_speed: float = 0.15
-    lift_speed: float = 0.25  # mean speed of the (cosine-profiled) lift
+    lift_speed: float = 0.3  # mean speed of the (cosine-profiled) lift
     depth_model: D415DepthModel = field(default_factory=D415DepthModel)
     suction: SuctionParams | None = None  # None: from the cell's cup description
 
@@ -362,10 +362,10 @@ class BinScene:
         if not self.grid.contains(x, y):
             return f"(x, y) = ({x:.3f}, {y:.3f}) is outside the workspace"
         z_lo, z_hi = self.cell.grasp_z_limits
-        if not z_lo <= z <= z_hi:
+        if not z_lo - 1e-6 <= z <= z_hi + 1e-6:
             return f"z = {z:.3f} is outside the grasp limits [{z_lo}, {z_hi}]"
         tilt = float(tilt_of(np.float64(alpha), np.float64(beta)))
-        if tilt > self.cell.max_tilt + 1e-9:
+        if tilt > self.cell.max_tilt + 1e-6:  # float32 actions at the limit pass
             return f"tilt {tilt:.2f} rad exceeds the maximum {self.cell.max_tilt}"
         return self._driver.unreachable_reason(self._pregrasp(a), self._axis(a))
 

@@ -22,6 +22,7 @@ import numpy as np
 
 COLLISION_GROUP = 0  # rays see collision geoms only (not visuals, not the cup itself)
 _RAY_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+_EQUALITY = mujoco.mjtConstraint.mjCNSTR_EQUALITY
 
 
 @dataclass
@@ -162,6 +163,7 @@ class VacuumSeal:
         self._ratio = 0.0
         self.peak_ratio = 0.0
         self.axis = np.array([0.0, 0.0, -1.0])
+        self._object_body = int(model.eq_obj2id[eq_id])
 
     def attach(self, data, center_world: np.ndarray, axis_world: np.ndarray) -> None:
         """Switch the vacuum on: weld the object (body2) to the cup (body1) where they are now,
@@ -188,21 +190,30 @@ class VacuumSeal:
 
     @property
     def object_body(self) -> int:
-        return int(self.model.eq_obj2id[self.eq_id])
+        return self._object_body
 
     def load(self, data) -> SealLoad:
-        """The wrench the weld applies at the seal centre, against the vacuum's capacity."""
-        rows = np.flatnonzero((data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id == self.eq_id))
-        if rows.size < 6:
-            return SealLoad(0.0, 0.0, 0.0, 0.0)
-        f = data.efc_force[rows]
-        force_on_obj = -f[0:3]  # world frame
-        R2 = data.xmat[self.object_body].reshape(3, 3)
-        torque = R2 @ (0.5 * f[3:6])  # rotational rows act on half the quaternion error, in body2's frame
+        """The wrench the weld applies at the seal centre, against the vacuum's capacity.
+
+        Called at every physics step, so it sticks to a few small dot products."""
+        e = self.eq_id
+        # Equality rows come first in MuJoCo's constraint order; with the vacuum the only active
+        # equality they are rows 0-5 (checked), else search for them.
+        if data.nefc >= 6 and data.efc_id[0] == e and data.efc_id[5] == e and data.efc_type[0] == _EQUALITY:
+            f = data.efc_force[:6]
+        else:
+            rows = np.flatnonzero((data.efc_type == _EQUALITY) & (data.efc_id == e))
+            if rows.size < 6:
+                return SealLoad(0.0, 0.0, 0.0, 0.0)
+            f = data.efc_force[rows[:6]]
+        force = -f[:3]  # on the object, world frame
+        # Rotational rows act on half the quaternion error and are expressed in body2's frame.
+        torque = data.xmat[self.object_body].reshape(3, 3) @ (0.5 * f[3:6])
         a = self.axis
-        tension = max(0.0, float(force_on_obj @ -a))
-        shear = float(np.linalg.norm(force_on_obj - (force_on_obj @ a) * a))
-        bending = float(np.linalg.norm(torque - (torque @ a) * a))
+        fa, ta = float(force @ a), float(torque @ a)
+        tension = max(0.0, -fa)
+        shear = math.sqrt(max(0.0, float(force @ force) - fa * fa))
+        bending = math.sqrt(max(0.0, float(torque @ torque) - ta * ta))
         p = self.params
         V = p.max_force
         ratio = max((tension + bending / p.radius) / V, (tension + shear / p.friction) / V)

@@ -1,0 +1,103 @@
+"""Grasp attempts per second of the twin with 17 objects, and where the time goes.
+
+    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_sim.py [--attempts 20] [--modes floating arm]
+        [--camera 640x480 320x240] [--object_set regular]
+
+Per attempt: `oracle` (choosing the grasp from ground truth), `grasp` (execute_grasp: physics and,
+in arm mode, the OSC control), `render` (the D415 frame incl. the depth model) and `project`
+(the shared perception path). `physics` is the share of `grasp` spent in mj_step, measured by
+timing the same number of bare mj_step calls on the scene's model afterwards. A bare mj_step of
+the same scene is also the in-run baseline the other figures are relative to.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from lerobot_uncgrasp.perception import project_to_grid  # noqa: E402
+from lerobot_uncgrasp.sim import BinScene, SceneConfig, oracle_action  # noqa: E402
+
+
+def bench(mode: str, width: int, height: int, attempts: int, object_set: str, seed: int = 0) -> dict:
+    scene = BinScene(SceneConfig(mode=mode, object_set=object_set, camera_width=width, camera_height=height))
+    t = {"reset": 0.0, "oracle": 0.0, "grasp": 0.0, "render": 0.0, "project": 0.0}
+    n, successes, scenes = 0, 0, 0
+    steps_before = 0
+    bar = tqdm(total=attempts, desc=f"{mode} {width}x{height}", leave=False)
+    while n < attempts:
+        t0 = time.perf_counter()
+        scene.reset(seed=seed + scenes, num_objects=17)
+        t["reset"] += time.perf_counter() - t0
+        scenes += 1
+        steps_before = scene._driver.timing["physics_steps"]
+        for _ in range(25):
+            if n >= attempts or scene.objects_remaining == 0:
+                break
+            t0 = time.perf_counter()
+            action = oracle_action(scene)
+            t1 = time.perf_counter()
+            outcome = scene.execute_grasp(action)
+            t2 = time.perf_counter()
+            color, depth = scene.render()
+            t3 = time.perf_counter()
+            project_to_grid(color, depth, scene.camera, scene.grid)
+            t4 = time.perf_counter()
+            t["oracle"] += t1 - t0
+            t["grasp"] += t2 - t1
+            t["render"] += t3 - t2
+            t["project"] += t4 - t3
+            n += 1
+            successes += outcome.success
+            bar.update(1)
+        t["physics_steps"] = t.get("physics_steps", 0) + scene._driver.timing["physics_steps"] - steps_before
+    bar.close()
+    # In-run baseline: bare mj_step on this scene's model, same machine, same moment.
+    m, d = scene.model, scene.data
+    k = 300
+    t0 = time.perf_counter()
+    for _ in range(k):
+        mujoco.mj_step(m, d)
+    step_s = (time.perf_counter() - t0) / k
+    per = {key: v / n for key, v in t.items() if key not in ("reset", "physics_steps")}
+    loop = sum(per.values())
+    scene.close()
+    return {
+        "mode": mode, "camera": f"{width}x{height}", "attempts": n, "success_rate": successes / n,
+        "attempts_per_s": 1.0 / loop, "per_attempt_ms": {k: 1e3 * v for k, v in per.items()},
+        "physics_steps_per_attempt": t["physics_steps"] / n, "mj_step_us": 1e6 * step_s,
+        "physics_ms_est": 1e3 * step_s * t["physics_steps"] / n, "reset_s": t["reset"] / scenes,
+    }
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--attempts", type=int, default=20)
+    p.add_argument("--modes", nargs="+", default=["floating", "arm"])
+    p.add_argument("--camera", nargs="+", default=["640x480", "320x240"])
+    p.add_argument("--object_set", default="regular")
+    args = p.parse_args()
+    rows = []
+    for mode in args.modes:
+        for cam in args.camera:
+            w, h = (int(v) for v in cam.split("x"))
+            rows.append(bench(mode, w, h, args.attempts, args.object_set))
+    print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    header = f"{'mode':9s} {'camera':8s} {'att/s':>6s} {'succ':>5s} {'oracle':>7s} {'grasp':>7s} {'(phys)':>7s} {'render':>7s} {'project':>8s} {'steps':>6s} {'mj_step':>8s} {'reset':>6s}"
+    print(header)
+    for r in rows:
+        pa = r["per_attempt_ms"]
+        print(f"{r['mode']:9s} {r['camera']:8s} {r['attempts_per_s']:6.2f} {r['success_rate']:5.2f} {pa['oracle']:6.1f}m {pa['grasp']:6.1f}m "
+              f"{r['physics_ms_est']:6.1f}m {pa['render']:6.1f}m {pa['project']:7.1f}m {r['physics_steps_per_attempt']:6.0f} "
+              f"{r['mj_step_us']:6.0f}us {r['reset_s']:5.2f}s")
+    print("goals: floating >= 3 attempts/s, arm >= 0.5 attempts/s (17 objects, 2 cores)")
+
+
+if __name__ == "__main__":
+    main()

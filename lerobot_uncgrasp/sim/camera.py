@@ -9,7 +9,9 @@ transparent surfaces either no depth or the depth of what lies behind.
 
 from __future__ import annotations
 
+import atexit
 import os
+import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -124,6 +126,9 @@ class SimCamera:
         self._gl.make_current()
         self._model = None
         self._ctx = None
+        # Free the GL objects at interpreter exit too, before EGL's own exit hook (registered when
+        # the first context was made) terminates the display under them.
+        atexit.register(_close_if_alive, weakref.ref(self))
         self._scene = None
         self._viewport = mujoco.MjrRect(0, 0, camera.width, camera.height)
         self._rgb = np.zeros((camera.height, camera.width, 3), dtype=np.uint8)
@@ -206,12 +211,18 @@ class SimCamera:
         return depth
 
     def close(self) -> None:
-        if self._ctx is not None:
-            self._ctx.free()
-            self._ctx = None
-        if self._gl is not None:
-            self._gl.free()
-            self._gl = None
+        ctx, gl = self._ctx, self._gl
+        self._ctx = self._gl = None
+        if ctx is not None:
+            ctx.free()
+        if gl is not None:
+            gl.free()
+
+
+def _close_if_alive(ref) -> None:
+    camera = ref()
+    if camera is not None:
+        camera.close()
 
 
 ALL_VISUAL_GROUPS = (ARENA_VISUAL_GROUP, OPAQUE_VISUAL_GROUP, TRANSPARENT_VISUAL_GROUP)

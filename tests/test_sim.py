@@ -63,6 +63,15 @@ def test_no_seal_at_steep_angle(scene):
     assert "normal" in outcome.reason
 
 
+def test_no_seal_on_a_small_ball(scene):
+    ball = ObjectSpec("ball", (0.025,), (0.3, 0.3, 0.9, 1.0), 300.0)
+    scene.reset(seed=0, specs=[ball], poses=[(0.5, 0.0, 0.026, *UP)])
+    top = scene.object_states()[0].position[2] + 0.025
+    outcome = scene.execute_grasp(np.array([0.5, 0.0, top, 0.0, 0.0], dtype=np.float32))
+    assert not outcome.success and not outcome.sealed
+    assert "bulges" in outcome.reason or "flat" in outcome.reason
+
+
 def test_heavy_object_tears_off_far_from_centre_of_mass(scene):
     size = (0.14, 0.03, 0.025)  # 2.1 kg bar
     obj = one_box(scene, size=size, density=2500.0)

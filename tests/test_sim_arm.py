@@ -59,3 +59,18 @@ def test_arm_link_collisions_fail_the_attempt(arm_scene):
     outcome = s.execute_grasp(np.array([0.49, 0.0, 0.04, 0.0, 0.0], dtype=np.float32))
     assert not outcome.success and not outcome.refused
     assert outcome.reason == "arm collided with obj0_main"
+
+
+def test_arm_mode_same_seed_same_outcome(arm_scene):
+    from lerobot_uncgrasp.sim import oracle_action
+
+    s = arm_scene
+    runs = []
+    for _ in range(2):
+        s.reset(seed=4, object_set="regular", num_objects=3)
+        qpos = s.data.qpos.copy()
+        outcome = s.execute_grasp(oracle_action(s))
+        runs.append((qpos, (outcome.success, outcome.reason, outcome.object_id), s.data.qpos.copy()))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1] == runs[1][1]
+    np.testing.assert_array_equal(runs[0][2], runs[1][2])

@@ -87,6 +87,7 @@ def assemble_arm(scene):
     task = getattr(scene, "_arm_task", None)
     if task is None:
         cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
+        cfg["body_parts"] = {"right": cfg["body_parts"]["right"]}  # the Panda has one arm, no torso/head/base
         arm = cfg["body_parts"]["right"]
         arm.update(input_type="absolute", input_ref_frame="base", kp=300, damping_ratio=1.0)
         task = SuctionBinPickingTask(

@@ -13,12 +13,16 @@ With `operator_labels`, after every grasp the operator confirms or overrides the
 label from the keyboard (s = success, f = failure, Enter = keep, q = keep and stop); the key source
 is a plain callable, so anything (a test, a foot pedal) can stand in for the terminal.
 
-Why not `lerobot-record`: in lerobot 0.6.1 it needs a teleoperator (`--teleop.type`, refused
-without one), runs a fixed-fps loop writing one frame per control tick, and only stores
-observation + action; a grasp primitive is one 10-20 s action with a reward, and the reward,
-done flag and policy outputs have no place in its frames. It can still drive the cell as a robot
-(`--robot.type=franka_suction_cell[_sim]` loads through plugin discovery and every send_action runs a
-whole grasp), but only with a teleoperator whose action is a grasp, and without rewards.
+Why not `lerobot-record` (checked against lerobot 0.6.1): it is teleoperation-only (its config
+refuses to run without `--teleop.type`; policies go to `lerobot-rollout`), runs a fixed-fps loop
+that writes one observation + action frame per control tick, and has no place for a reward, a
+done flag or the policy's outputs, whereas a grasp primitive is one 10-20 s `send_action` whose
+result is a reward. Plugin discovery does find `--robot.type=franka_suction_cell[_sim]`, but both
+`lerobot-record` and `lerobot-rollout` turn `robot.observation_features` into dataset features with
+`hw_to_dataset_features`, which takes every tuple-shaped feature for a camera and refuses the
+(1, H, W) height and mask maps ("Expected a 3-tuple (H, W, C)"), so neither gets to a first grasp.
+To run a policy on the cell through LeRobot's own tools use `lerobot-eval --env.type=uncgrasp_cell
+--env.robot.type=...` (see `lerobot_uncgrasp.robot.env`); to record grasp episodes use this command.
 """
 
 from __future__ import annotations

@@ -92,3 +92,30 @@ def test_real_cell_env_asks_for_a_refill_when_the_bin_is_clear(cell, tmp_path, m
     env.reset()
     assert prompts == ["The bin is clear: refill it, then press Enter:"]
     env.close()
+
+
+def test_lerobot_eval_runs_a_policy_on_the_cell_robot_interface(cell, tmp_path):
+    import json
+    import os
+    import subprocess
+    from pathlib import Path
+
+    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+
+    cfg = UncGraspConfig(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 8], trunk_blocks=1, head_hidden=8)
+    ckpt = tmp_path / "policy"
+    pre, post = make_uncgrasp_pre_post_processors(cfg)
+    UncGraspPolicy(cfg).save_pretrained(ckpt)
+    pre.save_pretrained(ckpt)
+    post.save_pretrained(ckpt)
+    cmd = [
+        str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={ckpt}", "--policy.device=cpu",
+        "--env.type=uncgrasp_cell", "--env.robot.type=franka_suction_cell_sim", f"--env.robot.cell={cell}",
+        "--env.robot.num_objects=2", "--env.robot.camera_width=160", "--env.robot.camera_height=120",
+        f"--env.robot.calibration_dir={tmp_path / 'calib'}", f"--env.map_height={H}", f"--env.map_width={W}",
+        "--env.max_attempts=2", "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={tmp_path / 'eval'}",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env={**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert info["per_group"]["uncgrasp_cell"]["n_episodes"] == 1 and "pc_success" in info["per_group"]["uncgrasp_cell"]

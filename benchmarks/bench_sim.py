@@ -5,14 +5,15 @@
 
 Per attempt: `oracle` (choosing the grasp from ground truth), `grasp` (execute_grasp: physics and,
 in arm mode, the OSC control), `render` (the D415 frame incl. the depth model) and `project`
-(the shared perception path). `physics` is the share of `grasp` spent in mj_step, measured by
-timing the same number of bare mj_step calls on the scene's model afterwards. A bare mj_step of
-the same scene is also the in-run baseline the other figures are relative to.
+(the shared perception path). `(phys)` estimates the part of `grasp` spent in mj_step: the
+attempt's physics steps times a bare mj_step of the freshly settled 17-object scene, timed in the
+same run (the baseline; the scene empties as it is cleared, so this is an upper estimate).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import time
 
@@ -36,6 +37,12 @@ def bench(mode: str, width: int, height: int, attempts: int, object_set: str, se
         scene.reset(seed=seed + scenes, num_objects=17)
         t["reset"] += time.perf_counter() - t0
         scenes += 1
+        if scenes == 1:  # in-run baseline: bare mj_step of the full 17-object scene (on a copy)
+            m, d = scene.model, copy.copy(scene.data)
+            t0 = time.perf_counter()
+            for _ in range(300):
+                mujoco.mj_step(m, d)
+            step_s = (time.perf_counter() - t0) / 300
         steps_before = scene._driver.timing["physics_steps"]
         for _ in range(25):
             if n >= attempts or scene.objects_remaining == 0:
@@ -58,13 +65,6 @@ def bench(mode: str, width: int, height: int, attempts: int, object_set: str, se
             bar.update(1)
         t["physics_steps"] = t.get("physics_steps", 0) + scene._driver.timing["physics_steps"] - steps_before
     bar.close()
-    # In-run baseline: bare mj_step on this scene's model, same machine, same moment.
-    m, d = scene.model, scene.data
-    k = 300
-    t0 = time.perf_counter()
-    for _ in range(k):
-        mujoco.mj_step(m, d)
-    step_s = (time.perf_counter() - t0) / k
     per = {key: v / n for key, v in t.items() if key not in ("reset", "physics_steps")}
     loop = sum(per.values())
     scene.close()

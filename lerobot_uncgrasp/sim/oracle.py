@@ -39,7 +39,7 @@ def _face_candidates(model, data, geom: int) -> list[tuple[np.ndarray, np.ndarra
     return out
 
 
-def _top_point(model, data, body: int, frame) -> tuple[np.ndarray, np.ndarray] | None:
+def _top_point(model, data, body: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Highest point of a curved body under a vertical ray through its centre of mass, with the
     normal estimated from four neighbouring rays."""
     groups = np.zeros(6, dtype=np.uint8)
@@ -80,7 +80,7 @@ def oracle_action(sim, return_all: bool = False):
         for g in np.flatnonzero((m.geom_bodyid == b) & (m.geom_group == COLLISION_GROUP)):
             faces += _face_candidates(m, d, int(g))
         if not any(n[2] >= cos_max for _, n in faces):
-            top = _top_point(m, d, b, sim.frame)
+            top = _top_point(m, d, b)
             faces = [top] if top is not None else []
         for centre, n in faces:
             if n[2] < cos_max:

@@ -121,7 +121,7 @@ class BinScene:
         self.rng = np.random.default_rng()
         self.last_frame: tuple[np.ndarray, np.ndarray] | None = None
         self.last_maps: TopDownMaps | None = None
-        self._empty_cache: dict | None = None
+        self._empty_maps: TopDownMaps | None = None
         self._driver = None
 
     # ------------------------------------------------------------------ scene
@@ -345,10 +345,10 @@ class BinScene:
 
     def empty_bin_maps(self) -> TopDownMaps:
         """Top-down maps of the empty bin (for background subtraction)."""
-        if self._empty_cache is None:
+        if self._empty_maps is None:  # the cell does not change between scenes
             color, depth = self.render_empty_bin()
-            self._empty_cache = {"maps": project_to_grid(color, depth, self.camera, self.grid)}
-        return self._empty_cache["maps"]
+            self._empty_maps = project_to_grid(color, depth, self.camera, self.grid)
+        return self._empty_maps
 
     # ------------------------------------------------------------------ grasping
     def check_action(self, action) -> str | None:
@@ -423,6 +423,9 @@ class BinScene:
                 outcome.success, outcome.reason = True, "held"
                 vacuum.release(self.data)
                 self._remove(i)
+            elif held:
+                vacuum.release(self.data)
+                outcome.reason = f"object did not come up with the cup (rose {risen * 1e3:.0f} mm: pinned or caught)"
             else:
                 vacuum.release(self.data)
                 outcome.tore_off = True

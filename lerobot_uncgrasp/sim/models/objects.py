@@ -12,7 +12,7 @@ Geom groups: 0 = collision (robosuite's default), 2 = opaque visual, 3 = transpa
 from __future__ import annotations
 
 import colorsys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from robosuite.models.objects import (
@@ -47,7 +47,6 @@ class ObjectSpec:
     density: float
     friction: float = 0.9
     texture: str | None = None
-    extra: dict = field(default_factory=dict, compare=False)
 
     @property
     def transparent(self) -> bool:

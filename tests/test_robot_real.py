@@ -398,9 +398,24 @@ def test_joint_limits_are_checked_before_any_motion(robot, stand_ins, monkeypatc
     with pytest.raises(GraspRefused, match="joint 4"):
         robot.send_action(GOOD)
     monkeypatch.setattr(stand_ins.panda_py, "ik", lambda T, q_init=None, q_7=0.785: np.full(7, np.nan))
-    with pytest.raises(GraspRefused, match="inverse-kinematics"):
+    with pytest.raises(GraspRefused, match="inverse-kinematics.*4 cup yaws"):
         robot.send_action(GOOD)
     assert not [c for c in calls(stand_ins.log) if c.startswith("move")]
+
+
+def test_another_cup_yaw_is_used_when_the_first_is_out_of_reach(robot, stand_ins, monkeypatch):
+    def ik_refusing_tool_x_along_base_x(T, q_init=None, q_7=0.785):
+        return np.full(7, np.nan) if T[0, 0] > 0.9 else stand_in_ik(T, q_init, q_7)
+
+    monkeypatch.setattr(stand_ins.panda_py, "ik", ik_refusing_tool_x_along_base_x)
+    stand_ins.pump.states = [StandInPumpState(part_present=True, in_control_range=True)] * 2
+    robot.send_action(GOOD)
+    assert robot.last_outcome.success
+    contact = [a for n, a in stand_ins.log if n == "move_to_pose"][0][0]
+    from lerobot_uncgrasp.workspace import approach_from_angles
+
+    np.testing.assert_allclose(contact[:3, 2], approach_from_angles(np.float64(GOOD["alpha"]), np.float64(GOOD["beta"])), atol=1e-9)
+    assert contact[0, 0] <= 0.9  # the cup turned about its own axis
 
 
 def test_vacuum_lost_in_transport_is_a_failure_not_an_error(robot, stand_ins):

@@ -266,11 +266,13 @@ class FrankaSuctionCell(SuctionCellRobot):
         self._move_joints(np.asarray(self.settings.observe_joints), self.settings.speed_factor_transit, "observe", out)
 
     # ------------------------------------------------------------------ grasp
-    def _ik_chain(self, plan: GraspPlan) -> dict[str, np.ndarray]:
+    def _ik_chain(self, plan: GraspPlan) -> tuple[dict[str, np.ndarray], float]:
+        """Joint configurations of every waypoint (IK chained from the current joints) and the
+        smallest distance to a joint limit among them; GraspRefused when one is out of reach."""
         q = np.asarray(self.panda.q, dtype=np.float64)
         lo, hi = self.joint_limits
         m = self.settings.joint_limit_margin
-        joints = {}
+        joints, clearance = {}, np.inf
         for phase, T in plan.named():
             q_next = np.asarray(self._panda_py.ik(T, q), dtype=np.float64).reshape(-1)
             if q_next.shape != (7,) or not np.all(np.isfinite(q_next)):
@@ -283,21 +285,35 @@ class FrankaSuctionCell(SuctionCellRobot):
                     f"[{lo[j]:.3f}, {hi[j]:.3f}] less a {m} rad margin"
                 )
             joints[phase] = q_next
+            clearance = min(clearance, float(np.min(np.minimum(q_next - lo, hi - q_next))))
             q = q_next
-        return joints
+        return joints, clearance
 
-    def _plan(self, cmd: GraspCommand) -> GraspPlan:
-        return plan_grasp(cmd, self.cell, self.settings.approach_offset, self.settings.contact_push)
+    def _plan(self, cmd: GraspCommand) -> tuple[GraspPlan, dict[str, np.ndarray]]:
+        """The reachable plan over robot.json's cup yaws that stays farthest from the joint limits."""
+        s = self.settings
+        best, first_refusal = None, None
+        for yaw in s.tool_yaw_candidates:
+            plan = plan_grasp(cmd, self.cell, s.approach_offset, s.contact_push, yaw)
+            try:
+                joints, clearance = self._ik_chain(plan)
+            except GraspRefused as e:
+                first_refusal = first_refusal or e
+                continue
+            if best is None or clearance > best[0] + 1e-9:
+                best = (clearance, plan, joints)
+        if best is None:
+            raise GraspRefused(f"{first_refusal} (tried {len(s.tool_yaw_candidates)} cup yaws)") from first_refusal
+        return best[1], best[2]
 
     def _check_reachable(self, cmd: GraspCommand) -> None:
         if self.fault is not None:
             raise CellError(f"{self} is faulted ({self.fault}); connect() again once the cell is safe")
-        self._ik_chain(self._plan(cmd))
+        self._plan(cmd)
 
     def _execute_grasp(self, cmd: GraspCommand) -> GraspOutcome:
         s = self.settings
-        plan = self._plan(cmd)
-        joints = self._ik_chain(plan)
+        plan, joints = self._plan(cmd)
         out = GraspOutcome(command=cmd, executed=True)
         t0 = time.monotonic()
         try:

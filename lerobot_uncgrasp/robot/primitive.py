@@ -105,12 +105,15 @@ def check_grasp(cmd: GraspCommand, cell: CellSpec) -> None:
         )
 
 
-def tool_rotation(alpha: float, beta: float) -> np.ndarray:
-    """(3, 3) rotation of the cup frame whose z axis is the approach direction for (alpha, beta)."""
+def tool_rotation(alpha: float, beta: float, yaw: float = 0.0) -> np.ndarray:
+    """(3, 3) rotation of the cup frame whose z axis is the approach direction for (alpha, beta),
+    turned by `yaw` about that axis (free: the cup is rotationally symmetric)."""
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    cy, sy = math.cos(yaw), math.sin(yaw)
     Rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
     Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    return Rx @ Ry @ R_DOWN
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rx @ Ry @ R_DOWN @ Rz
 
 
 def pose_matrix(position, rotation) -> np.ndarray:
@@ -142,16 +145,18 @@ class GraspPlan:
     contact: np.ndarray
     lift: np.ndarray
     place: np.ndarray
+    yaw: float = 0.0  # of the cup about its axis
 
     def named(self) -> list[tuple[str, np.ndarray]]:
         return [("pre_grasp", self.pre_grasp), ("contact", self.contact), ("lift", self.lift), ("place", self.place)]
 
 
-def plan_grasp(cmd: GraspCommand, cell: CellSpec, approach_offset: float, contact_push: float) -> GraspPlan:
+def plan_grasp(cmd: GraspCommand, cell: CellSpec, approach_offset: float, contact_push: float, yaw: float = 0.0) -> GraspPlan:
     """Waypoints of the grasp primitive: start `approach_offset` back along the approach direction,
-    press `contact_push` past the point, lift `cell.lift_height` straight up, go to `cell.place_pose`."""
+    press `contact_push` past the point, lift `cell.lift_height` straight up, go to `cell.place_pose`;
+    the cup turned by `yaw` about its axis throughout."""
     d = approach_from_angles(np.float64(cmd.alpha), np.float64(cmd.beta))
-    R = tool_rotation(cmd.alpha, cmd.beta)
+    R = tool_rotation(cmd.alpha, cmd.beta, yaw)
     p = np.array([cmd.x, cmd.y, cmd.z])
     contact = p + contact_push * d
     lift = contact + np.array([0.0, 0.0, cell.lift_height])
@@ -162,7 +167,8 @@ def plan_grasp(cmd: GraspCommand, cell: CellSpec, approach_offset: float, contac
         pre_grasp=pose_matrix(p - approach_offset * d, R),
         contact=pose_matrix(contact, R),
         lift=pose_matrix(lift, R),
-        place=pose_matrix(place[:3], tool_rotation(place[3], place[4])),
+        place=pose_matrix(place[:3], tool_rotation(place[3], place[4], yaw)),
+        yaw=float(yaw),
     )
 
 

@@ -64,6 +64,7 @@ class RobotSettings:
     clear_height: float = 0.01  # the bin counts as clear when nothing stands this far above the empty-bin map
     clear_min_area: float = 0.0004  # ... over more than this area [m^2] (2 x 2 cm)
     joint_limit_margin: float = 0.05  # radians kept clear of every joint limit
+    tool_yaw_candidates: tuple[float, ...] = (0.0, 1.5708, -1.5708, 3.1416)  # cup turns tried about its axis
     joint_limits_lower: tuple[float, ...] = (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)
     joint_limits_upper: tuple[float, ...] = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)
     calibration_joint_poses: tuple[tuple[float, ...], ...] = ()
@@ -84,6 +85,8 @@ class RobotSettings:
             raise ValueError(f"robot settings: vacuum_level must be in 0..255, got {self.vacuum_level}")
         if len(self.observe_joints) != 7 or len(self.joint_limits_lower) != 7 or len(self.joint_limits_upper) != 7:
             raise ValueError("robot settings: observe_joints and joint limits need 7 values each")
+        if not self.tool_yaw_candidates:
+            raise ValueError("robot settings: tool_yaw_candidates needs at least one yaw")
         if np.any(np.asarray(self.joint_limits_lower) >= np.asarray(self.joint_limits_upper)):
             raise ValueError("robot settings: every lower joint limit must be below its upper limit")
 
@@ -111,7 +114,7 @@ def load_robot_settings(cell: str | Path = "franka_suction_cell", filename: str 
         raw["camera"] = _build(CameraSettings, raw["camera"], f"{path}: camera")
     if "charuco" in raw:
         raw["charuco"] = _build(CharucoSettings, raw["charuco"], f"{path}: charuco")
-    for key in ("observe_joints", "joint_limits_lower", "joint_limits_upper"):
+    for key in ("observe_joints", "joint_limits_lower", "joint_limits_upper", "tool_yaw_candidates"):
         if key in raw:
             raw[key] = tuple(float(v) for v in raw[key])
     if "calibration_joint_poses" in raw:

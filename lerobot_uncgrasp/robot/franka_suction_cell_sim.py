@@ -9,6 +9,7 @@ reachability check), same `send_action` / `last_outcome` contract; the grasp run
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 
@@ -111,6 +112,7 @@ class FrankaSuctionCellSim(SuctionCellRobot):
             raise GraspRefused(f"Refused grasp {cmd}: {reason}")
 
     def _execute_grasp(self, cmd: GraspCommand) -> GraspOutcome:
+        t0 = time.monotonic()
         so = self.scene.execute_grasp(cmd.as_array())
         if so.refused:  # the scene re-checks; this only happens if the two checks ever disagree
             raise GraspRefused(f"Refused grasp {cmd}: {so.reason}")
@@ -127,4 +129,5 @@ class FrankaSuctionCellSim(SuctionCellRobot):
             vacuum_lost_in_transport=bool(so.tore_off),
             note=so.reason,
             phases=phases + ["observe"],
+            duration_s=time.monotonic() - t0,  # wall-clock time of the simulated grasp
         )

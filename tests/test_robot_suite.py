@@ -105,3 +105,24 @@ def test_grasp_on_the_highest_point_runs_and_reports_a_binary_reward(cell_robot)
     out = cell_robot.last_outcome
     assert out.executed and out.reward in (0.0, 1.0) and out.error is None
     assert out.phases[0] == "pre_grasp" and out.phases[-1] == "observe"
+
+
+def test_twin_with_the_arm_runs_the_same_contract(tmp_path):
+    """The twin's `mode="arm"` (the Panda under robosuite's OSC) behind the same interface."""
+    robot = make_robot_from_config(FrankaSuctionCellSimConfig(
+        mode="arm", num_objects=2, seed=4, grid_height=H, grid_width=W, camera_width=160, camera_height=120,
+        include_camera_frames=False, calibration_dir=tmp_path / "calib",
+    ))
+    robot.connect()
+    try:
+        obs = robot.get_observation()
+        assert set(obs) == set(robot.observation_features)
+        state = robot.scene.object_states()[0]
+        row, col = (int(round(v)) for v in robot.grid.xy_to_pixel(state.com[0], state.com[1]))
+        z = float(obs[OBS_HEIGHT][0, row, col])
+        executed = robot.send_action({"x": state.com[0], "y": state.com[1], "z": z, "alpha": 0.0, "beta": 0.0})
+        assert executed["z"] == pytest.approx(z) and robot.last_outcome.executed and robot.last_outcome.reward in (0.0, 1.0)
+        with pytest.raises(GraspRefused):
+            robot.send_action({"x": 0.5, "y": 0.0, "z": 0.6, "alpha": 0.0, "beta": 0.0})
+    finally:
+        robot.disconnect()

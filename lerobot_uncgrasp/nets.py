@@ -103,15 +103,16 @@ class EnsembleTrunk(nn.Module):
         self.up_skip = nn.ModuleList(EnsembleConv2d(E, a, a, 1) for a in channels[:-1])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        skips = [F.relu(self.stem(x))]
+        # In-place ReLUs on fresh sums and conv outputs: the network is memory-bound on CPU.
+        skips = [F.relu(self.stem(x), inplace=True)]
         for down in self.down:
-            skips.append(F.relu(down(skips[-1])))
+            skips.append(F.relu(down(skips[-1]), inplace=True))
         h = skips[-1]
         for conv_a, conv_b in self.blocks:
-            h = F.relu(h + conv_b(F.relu(conv_a(h))))
+            h = F.relu(h + conv_b(F.relu(conv_a(h), inplace=True)), inplace=True)
         for level in range(len(self.down) - 1, -1, -1):
             skip = skips[level]
-            h = F.relu(_upsample(self.up_coarse[level](h), skip.shape[-2:]) + self.up_skip[level](skip))
+            h = F.relu(_upsample(self.up_coarse[level](h), skip.shape[-2:]) + self.up_skip[level](skip), inplace=True)
         return h
 
 
@@ -168,7 +169,7 @@ class EnsembleConvSAC(nn.Module):
 
     def actor(self, actor_emb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         B, _, H, W = actor_emb.shape
-        out = self.actor_out(F.relu(self.actor_hidden(actor_emb))).reshape(B, self.ensemble_size, 4, H, W)
+        out = self.actor_out(F.relu(self.actor_hidden(actor_emb), inplace=True)).reshape(B, self.ensemble_size, 4, H, W)
         return out[:, :, :2], out[:, :, 2:]
 
     def critic_state_features(self, critic_emb: torch.Tensor) -> torch.Tensor:
@@ -182,7 +183,7 @@ class EnsembleConvSAC(nn.Module):
         B, _, H, W = state_features.shape
         N = self.ensemble_size
         feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
-        h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights))
+        h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
         return _conv(self.critic_out, h, detach_weights).reshape(B, N, self.critic_outputs, H, W)
 
     def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -194,7 +195,7 @@ class EnsembleConvSAC(nn.Module):
         emb = critic_emb.reshape(B, N * C, H * W).gather(2, flat[:, None, None].expand(B, N * C, 1))
         emb = emb.reshape(B, N, C)
         feats = action_features(action[:, None, :].expand(B, N, 2), self.max_tilt)
-        h = F.relu(self.critic_state.pointwise(emb) + self.critic_action.pointwise(feats))
+        h = F.relu(self.critic_state.pointwise(emb) + self.critic_action.pointwise(feats), inplace=True)
         return self.critic_out.pointwise(h)
 
 

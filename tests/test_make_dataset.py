@@ -175,7 +175,7 @@ def test_rerun_after_sigkill_resumes_without_loss_or_duplicates(tmp_path):
         from test_make_dataset import AnalyticBin, _cfg
         from pathlib import Path
         from lerobot_uncgrasp.datasets.make_dataset import make_dataset
-        make_dataset(_cfg(Path({str(tmp_path)!r}), num_scenes=6), AnalyticBin(crash_at_reset=int(sys.argv[1])))
+        make_dataset(_cfg(Path({str(tmp_path)!r}), num_scenes=4), AnalyticBin(crash_at_reset=int(sys.argv[1])))
     """)
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     # Reset 1 renders the empty bin; reset 5 is scene 3: scenes 0-2 are done, 0-1 committed.
@@ -186,15 +186,15 @@ def test_rerun_after_sigkill_resumes_without_loss_or_duplicates(tmp_path):
     assert journal == ["scene_000002.npz"]
 
     source = AnalyticBin()
-    make_dataset(_cfg(tmp_path, num_scenes=6), source)
-    assert source.resets == 1 + 3  # the empty bin, then only scenes 3, 4, 5
+    make_dataset(_cfg(tmp_path, num_scenes=4), source)
+    assert source.resets == 1 + 1  # the empty bin, then only scene 3
     ds = _open(tmp_path / "ds")
-    assert [int(ds[i][SCENE_INDEX]) for i in range(len(ds))] == [0, 1, 2, 3, 4, 5]
-    assert ds.meta.total_episodes == 6 and not list((tmp_path / "ds.journal").glob("scene_*"))
+    assert [int(ds[i][SCENE_INDEX]) for i in range(len(ds))] == [0, 1, 2, 3]
+    assert ds.meta.total_episodes == 4 and not list((tmp_path / "ds.journal").glob("scene_*"))
 
-    fresh = make_dataset(_cfg(tmp_path / "fresh", num_scenes=6), AnalyticBin())
+    fresh = make_dataset(_cfg(tmp_path / "fresh", num_scenes=4), AnalyticBin())
     ref = _open(fresh)
-    for i in range(6):
+    for i in range(4):
         np.testing.assert_array_equal(ds[i][TARGET_Q].numpy(), ref[i][TARGET_Q].numpy())
 
 

@@ -64,9 +64,9 @@ def test_no_seal_at_steep_angle(scene):
 
 
 def test_no_seal_on_a_small_ball(scene):
-    ball = ObjectSpec("ball", (0.025,), (0.3, 0.3, 0.9, 1.0), 300.0)
-    scene.reset(seed=0, specs=[ball], poses=[(0.5, 0.0, 0.026, *UP)])
-    top = scene.object_states()[0].position[2] + 0.025
+    ball = ObjectSpec("ball", (0.02,), (0.3, 0.3, 0.9, 1.0), 300.0)  # a 40 mm ball bulges ~7 mm into the cup
+    scene.reset(seed=0, specs=[ball], poses=[(0.5, 0.0, 0.021, *UP)])
+    top = scene.object_states()[0].position[2] + 0.02
     outcome = scene.execute_grasp(np.array([0.5, 0.0, top, 0.0, 0.0], dtype=np.float32))
     assert not outcome.success and not outcome.sealed
     assert "bulges" in outcome.reason or "flat" in outcome.reason

@@ -37,7 +37,7 @@ class SuctionParams:
     rim_rays: int = 16
     compliance: float = 0.6  # share of the bellows length the lip can stretch over to conform
     planarity_tol: float = 0.0035  # rim points' largest distance from their best-fit plane (bellows conform)
-    max_bulge: float = 0.003  # how far the surface inside the rim may rise into the cup
+    max_bulge: float = 0.0045  # how far the surface inside the rim may rise into the cup (bellows take ~4 mm)
     max_seal_angle: float = math.radians(22.0)  # approach axis vs. surface normal
 
     @property

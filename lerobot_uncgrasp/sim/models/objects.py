@@ -102,7 +102,7 @@ def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
     if kind == "lemon":
         return ObjectSpec(kind, (0.02, 0.02, 0.03), (1.0, 0.9, 0.2, 1.0), 300.0)
     if kind in ("l_block", "t_block"):
-        arm, width, thick = u(0.035, 0.06), u(0.01, 0.018), u(0.01, 0.02)
+        arm, width, thick = u(0.04, 0.065), u(0.016, 0.022), u(0.01, 0.02)  # arms 32-44 mm wide
         return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(200, 600))
     raise ValueError(f"Unknown object kind {kind!r}; known: {sorted(set(OBJECT_SETS['mixed']))}")
 

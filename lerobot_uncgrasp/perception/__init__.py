@@ -5,6 +5,6 @@ call these functions.
 """
 
 from lerobot_uncgrasp.perception.normals import normals_from_height
-from lerobot_uncgrasp.perception.topdown import TopDownMaps, depth_to_points, project_to_grid
+from lerobot_uncgrasp.perception.topdown import TopDownMaps, camera_rays, depth_to_points, project_to_grid, valid_depth
 
-__all__ = ["TopDownMaps", "depth_to_points", "normals_from_height", "project_to_grid"]
+__all__ = ["TopDownMaps", "camera_rays", "depth_to_points", "normals_from_height", "project_to_grid", "valid_depth"]

@@ -255,6 +255,23 @@ def test_forward_on_dense_targets_and_transitions(critic, exploration):
     assert per_sample.shape == (2,)
 
 
+def test_no_grasp_transitions_are_left_out_and_bad_pixels_rejected():
+    policy = make_policy().train()
+    batch = random_maps(B=2)
+    batch[ACTION] = torch.tensor([[0.4, 0.0, 0.02, 0.1, -0.1], [float("nan")] * 5])
+    batch[REWARD] = torch.tensor([[1.0], [0.0]])
+    batch[GRASP_PIXEL] = torch.tensor([[3, 4], [-1, -1]])  # sample 1: select_action found no grasp
+    batch[BOOTSTRAP_WEIGHTS] = torch.ones(2, 3)
+    loss, logs = policy.forward(batch)
+    assert torch.isfinite(loss)
+    only_first = {k: v[:1] for k, v in batch.items()}
+    _, logs_first = policy.forward(only_first)
+    assert logs["critic_grasp_loss"] == pytest.approx(logs_first["critic_grasp_loss"], rel=1e-5)
+    batch[GRASP_PIXEL] = torch.tensor([[3, 4], [0, W]])
+    with pytest.raises(ValueError, match="outside"):
+        policy.forward(batch)
+
+
 def test_transition_critic_is_the_critic_map_at_the_executed_pixel():
     policy = make_policy(critic="qr", num_quantiles=3)
     _, x = policy._inputs(random_maps(B=2))

@@ -231,12 +231,13 @@ class UncGraspPolicy(PreTrainedPolicy):
                 logs["q_error_dense"] = _masked_mean((self._critic_q(out) - target_q.unsqueeze(1)).abs(), target_mask.unsqueeze(1)).mean().item()
 
         if has_transitions:
-            pixels, executed, reward = self._transitions(batch, B)
+            pixels, executed, reward, attempted = self._transitions(batch, B)
             out_at = self.model.critic_at(critic_emb, pixels, executed)  # (B, N, O)
-            critic_grasp = self._critic_pixel_loss(out_at, reward[:, None])  # (B, N)
+            critic_grasp = self._critic_pixel_loss(out_at, reward[:, None]) * attempted[:, None]  # (B, N)
             per_agent = per_agent + critic_grasp
-            logs["critic_grasp_loss"] = critic_grasp.mean().item()
-            logs["q_grasp"] = self._critic_q(out_at).mean().item()
+            n = attempted.sum().clamp_min(1.0)
+            logs["critic_grasp_loss"] = (critic_grasp.sum() / (n * N)).item()
+            logs["q_grasp"] = ((self._critic_q(out_at) * attempted[:, None]).sum() / (n * N)).item()
 
         # Actor: maximise each agent's own Q on its own action map (critic frozen for this term).
         mean, log_std = self._actor_maps(actor_emb)
@@ -306,20 +307,31 @@ class UncGraspPolicy(PreTrainedPolicy):
             target_mask.float(),
         )
 
-    def _transitions(self, batch, B: int) -> tuple[Tensor, Tensor, Tensor]:
+    def _transitions(self, batch, B: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Executed pixels (B, 2) long, executed (alpha, beta) (B, 2), rewards (B,) and whether a
+        grasp was attempted (B,) float: a "no grasp" decision (pixel (-1, -1), as select_action
+        reports it) carries no outcome and is left out of the critic loss."""
         H, W = self.config.map_height, self.config.map_width
         device = self.log_temperature.device
-        pixels = batch[GRASP_PIXEL]
         action, reward = batch.get(ACTION), batch.get(REWARD)
         if not isinstance(action, Tensor) or not isinstance(reward, Tensor):
             raise ValueError(f"grasp transitions need tensors {ACTION!r} (B, 5) and {REWARD!r} (B, 1) beside {GRASP_PIXEL!r}")
-        pixels = pixels.reshape(B, 2).long().to(device)
-        if ((pixels[:, 0] < 0) | (pixels[:, 0] >= H) | (pixels[:, 1] < 0) | (pixels[:, 1] >= W)).any():
-            raise ValueError(f"{GRASP_PIXEL} outside the {H}x{W} map: {pixels.tolist()}")
         if action.shape != (B, 5):
             raise ValueError(f"{ACTION} must be (B, 5) = x, y, z, alpha, beta, got {tuple(action.shape)}")
+        pixels = batch[GRASP_PIXEL].reshape(B, 2).long().to(device)
+        attempted = ~(pixels < 0).all(dim=1)
+        p = pixels[attempted]
+        if ((p[:, 0] < 0) | (p[:, 0] >= H) | (p[:, 1] < 0) | (p[:, 1] >= W)).any():
+            raise ValueError(f"{GRASP_PIXEL} outside the {H}x{W} map: {pixels.tolist()}")
+        executed = action[:, 3:5].float().to(device)
         reward = reward.reshape(B).float().to(device)
-        return pixels, action[:, 3:5].float().to(device), reward
+        ok = attempted[:, None]
+        return (
+            torch.where(ok, pixels, 0),
+            torch.where(ok & torch.isfinite(executed), executed, 0.0),
+            torch.where(attempted & torch.isfinite(reward), reward, 0.0),
+            attempted.float(),
+        )
 
     def _bootstrap_weights(self, batch, B: int, device) -> Tensor:
         N = self.config.ensemble_size

@@ -15,6 +15,8 @@ from robosuite.utils.mjcf_utils import array_to_string, new_body, new_element
 from lerobot_uncgrasp.sim.models import BinArena, SuctionCupGripper, build_object
 from lerobot_uncgrasp.sim.suction import VacuumSeal
 
+PARK_WORLD = (-1.0, 0.0, 2.0)  # where the floating cup waits, out of the camera's view
+
 
 def quat_z_to(axis: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of the shortest rotation taking +z onto `axis`."""
@@ -65,7 +67,7 @@ def assemble(scene):
     world.merge(BinArena(scene.cell, scene.camera, scene.frame))
     cup = SuctionCupGripper(diameter=scene.suction.diameter, bellows_length=scene.suction.bellows_length,
                             vacuum_pressure_kpa=scene.suction.vacuum_pressure_kpa)
-    mocap = new_body(name="cup_mocap", pos=array_to_string([-1.0, 0.0, 2.0]), mocap=True)
+    mocap = new_body(name="cup_mocap", pos=array_to_string(PARK_WORLD), mocap=True)
     world.worldbody.append(mocap)
     world.merge(cup, merge_body="cup_mocap")
     roots = add_objects_and_seals(world, scene, cup.root_body_name)
@@ -113,7 +115,7 @@ class FloatingCupDriver:
         self._step()
 
     def clear_view(self) -> None:
-        self.data.mocap_pos[self.mocap] = [-1.0, 0.0, 2.0]
+        self.data.mocap_pos[self.mocap] = PARK_WORLD
         mujoco.mj_forward(self.model, self.data)
 
     def unreachable_reason(self, pregrasp_lip: np.ndarray, axis: np.ndarray) -> str | None:

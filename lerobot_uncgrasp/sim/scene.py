@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import mujoco  # noqa: E402,I001  (after camera.py has chosen the GL backend)
+import mujoco  # the package __init__ has set MUJOCO_GL=egl before this import
 import numpy as np
 
 from lerobot_uncgrasp.cell import CameraSpec, CellSpec, load_cell
@@ -35,7 +35,6 @@ from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams, evaluate_sea
 from lerobot_uncgrasp.workspace import WorkspaceGrid, approach_from_angles, tilt_of
 
 MODES = ("floating", "arm")
-PARK_WORLD = np.array([-1.0, 0.0, 2.0])  # where the floating cup waits, out of the camera's view
 
 
 @dataclass

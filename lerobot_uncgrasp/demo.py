@@ -15,6 +15,7 @@ Every step is skipped when its result is already there, so a rerun resumes. The 
 
 import json
 import logging
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,6 +137,7 @@ def main() -> None:
     from lerobot.utils.utils import init_logging
 
     init_logging()
+    sys.argv = [("--quick=true" if a == "--quick" else a) for a in sys.argv]  # a bare flag, as users type it
     demo_main()
 
 

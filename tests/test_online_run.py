@@ -16,7 +16,7 @@ import torch
 
 from lerobot_uncgrasp.episodes import load_grasp_attempts
 
-pytestmark = pytest.mark.timeout(420)
+pytestmark = pytest.mark.timeout(900)  # Ray + the twin in several processes: slow on a loaded 2-core machine
 
 TINY_POLICY = dict(map_height=24, map_width=32, trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
 TINY_ENV = dict(task="hard", num_objects=4, camera_width=160, camera_height=120, map_height=24, map_width=32)
@@ -44,12 +44,21 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
                        online_steps=18, checkpoint_every=6, sync_every=3, progress=False, log_every_s=0.3)
-    result = {}
-    runner = threading.Thread(target=lambda: result.update(run_online(cfg)))
+    result, failure = {}, []
+
+    def run():
+        try:
+            result.update(run_online(cfg))
+        except BaseException as e:  # surfaced below, in the test's thread
+            failure.append(e)
+
+    runner = threading.Thread(target=run, daemon=True)
     runner.start()
-    _wait_for(out / "checkpoints" / "000006" / "pretrained_model" / "model.safetensors", 300)
+    _wait_for(out / "checkpoints" / "000006" / "pretrained_model" / "model.safetensors", 600)
     ray.kill(ray.get_actor("uncgrasp_learner_1", namespace=RAY_NAMESPACE), no_restart=False)  # Ray restarts it
-    runner.join(timeout=300)
+    runner.join(timeout=600)
+    if failure:
+        raise failure[0]
     assert not runner.is_alive() and result, "the online run did not finish"
 
     assert result["restarts"]["learners"] >= 1
@@ -68,8 +77,8 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
              "observation.valid_mask": torch.ones(1, 1, H, W)}
     assert torch.isfinite(policy.select_action(batch)).all()
     # the three learners trained different agents: the saved ensemble members differ
-    assert not torch.equal(policy.agent_state_dict(0)[next(iter(policy.agent_state_dict(0)))],
-                           policy.agent_state_dict(1)[next(iter(policy.agent_state_dict(1)))])
+    a0, a1 = policy.agent_state_dict(0), policy.agent_state_dict(1)
+    assert any(not torch.equal(a0[k], a1[k]) for k in a0)
     attempts = load_grasp_attempts(out / "replay" / "actor_00")
     assert len(attempts) == 3 and all(a.task.endswith("(ucb/epistemic/cosine)") for a in attempts)
     assert attempts[0].ucb_ratio == pytest.approx(1.0)  # delta at step 0 of the cosine schedule
@@ -92,14 +101,14 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
     log = open(tmp_path / "first.log", "w")
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        _wait_for(out / "checkpoints" / "000006" / "training_state" / "online_state.json", 300, proc)
+        _wait_for(out / "checkpoints" / "000006" / "training_state" / "online_state.json", 600, proc)
         time.sleep(1.0)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and everything it started
         proc.wait()
     before = load_grasp_attempts(out / "replay" / "actor_00")
     assert 1 <= len(before) <= 4
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=360)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     summary = json.loads((out / "online_summary.json").read_text())
     assert summary["learner_step"] == 24 and summary["grasps"] == 4

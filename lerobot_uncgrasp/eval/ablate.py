@@ -14,6 +14,7 @@ Markdown tables, the seeds and the commands), results.json, final.png and curves
 
 import json
 import logging
+import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -237,6 +238,7 @@ def main() -> None:
     from lerobot.utils.utils import init_logging
 
     init_logging()
+    sys.argv = [("--quick=true" if a == "--quick" else a) for a in sys.argv]  # a bare flag, as users type it
     ablate_main()
 
 

@@ -166,8 +166,12 @@ class GraspActor:
         return {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}
 
 
-def make_grasp_actor(num_cpus: float = 0.5, name: str | None = None, **kwargs):
+def make_grasp_actor(num_cpus: float = 0.5, name: str | None = None, resources: dict | None = None, **kwargs):
     import ray
 
-    return ray.remote(max_restarts=-1, max_task_retries=0)(GraspActor).options(num_cpus=num_cpus, name=name).remote(**kwargs)
+    return (
+        ray.remote(max_restarts=-1, max_task_retries=0)(GraspActor)
+        .options(num_cpus=num_cpus, name=name, resources=resources or None)
+        .remote(**kwargs)
+    )
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot.configs import parser
@@ -72,6 +72,10 @@ class OnlineConfig:
     num_cpus: int = 2
     learner_device: str = "auto"  # auto: a GPU per learner where the cluster has them, else cpu
     torch_threads: int = 1  # per Ray process; keep (processes x threads) <= cores
+    # Extra Ray resources the learners / actors require, to pin them to nodes of a cluster
+    # (e.g. {"learner_node": 0.01} with a node started with --resources='{"learner_node": 1}').
+    learner_resources: dict[str, float] = field(default_factory=dict)
+    actor_resources: dict[str, float] = field(default_factory=dict)
 
     seed: int = 0
     log_every_s: float = 2.0

@@ -87,6 +87,7 @@ class Learner:
     def train_step(self, batch: dict) -> dict:
         self.policy.train()
         batch = self.preprocessor(batch)
+        batch = {k: v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
         loss, info = self.policy.forward(batch)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -130,12 +131,13 @@ class Learner:
         return self.step
 
 
-def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, name: str | None = None, **kwargs):
+def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, name: str | None = None,
+                       resources: dict | None = None, **kwargs):
     """A restartable Ray actor; `name` lets an operator (or a test) find it with `ray.get_actor`."""
     import ray
 
     return (
         ray.remote(max_restarts=-1, max_task_retries=0)(Learner)
-        .options(num_gpus=num_gpus, num_cpus=num_cpus, name=name)
+        .options(num_gpus=num_gpus, num_cpus=num_cpus, name=name, resources=resources or None)
         .remote(**kwargs)
     )

@@ -139,6 +139,7 @@ def run_online(cfg: OnlineConfig) -> dict:
             for j in range(N):
                 learners[j] = make_learner_actor(
                     name=f"uncgrasp_learner_{j}",
+                    resources=dict(cfg.learner_resources),
                     num_gpus=num_gpus,
                     num_cpus=0.5 if num_gpus == 0 else 0.0,
                     agent=j,
@@ -162,6 +163,7 @@ def run_online(cfg: OnlineConfig) -> dict:
         for k in range(cfg.num_actors):
             actors[k] = make_grasp_actor(
                 name=f"uncgrasp_actor_{k}",
+                resources=dict(cfg.actor_resources),
                 actor_id=k,
                 policy_cfg=policy_cfg,
                 init_path=init_path,
@@ -179,6 +181,7 @@ def run_online(cfg: OnlineConfig) -> dict:
         log = _Logger(out, cfg.tensorboard)
         results = {"learners": {}, "actors": {}}
         restarts = {"learners": 0, "actors": 0}
+        failing: dict[tuple[str, int], float] = {}
         t_start = time.time()
         from tqdm import tqdm
 
@@ -195,8 +198,12 @@ def run_online(cfg: OnlineConfig) -> dict:
                     results["learners" if is_learner else "actors"][who] = result
                 except RayActorError as e:  # died (killed, OOM, crash): Ray restarts it; run it again
                     kind = "learners" if is_learner else "actors"
-                    restarts[kind] += 1
-                    logger.warning("%s %d died (%s); restarted, acting continues with the last weights", kind[:-1], who, type(e).__name__)
+                    if time.time() - failing.get((kind, who), -1e9) > 30.0:  # a new death, not the same restart
+                        restarts[kind] += 1
+                        logger.warning("%s %d died (%s); Ray restarts it, acting continues with the last weights",
+                                       kind[:-1], who, type(e).__name__)
+                    failing[(kind, who)] = time.time()
+                    time.sleep(0.5)
                     if is_learner:
                         learner_runs[learners[who].run.remote(cfg.online_steps)] = who
                     else:

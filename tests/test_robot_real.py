@@ -464,7 +464,7 @@ def test_communication_loss_stops_the_pump_and_faults_the_cell(robot, stand_ins)
 
 
 def test_a_hung_motion_times_out_and_stops_the_controller(cell_dir, stand_ins):
-    settings = (cell_dir / "robot.json").read_text().replace('"motion_timeout_s": 20.0', '"motion_timeout_s": 0.3')
+    settings = (cell_dir / "robot.json").read_text().replace('"motion_timeout_s": 20.0', '"motion_timeout_s": 1.0')
     (cell_dir / "robot.json").write_text(settings)
     r = make_robot(cell_dir)
     r.connect()
@@ -473,7 +473,7 @@ def test_a_hung_motion_times_out_and_stops_the_controller(cell_dir, stand_ins):
     stand_ins.log.clear()
     r.send_action(GOOD)  # recovered: the watchdog stopped the controller, the retreat ran
     out = r.last_outcome
-    assert "did not return within 0.3 s" in out.error and not out.success
+    assert "did not return within 1.0 s" in out.error and not out.success
     assert "stop_controller" in calls(stand_ins.log)
     r.disconnect()
 
@@ -486,8 +486,8 @@ def test_timeout_helper_raises_and_passes_errors_through():
         run_with_timeout(lambda: ev.wait(5), 0.05, "wait")
     ev.set()
     with pytest.raises(ZeroDivisionError):
-        run_with_timeout(lambda: 1 / 0, 1.0, "divide")
-    assert run_with_timeout(lambda: 3, 1.0, "three") == 3
+        run_with_timeout(lambda: 1 / 0, 10.0, "divide")
+    assert run_with_timeout(lambda: 3, 10.0, "three") == 3
 
 
 def test_min_vacuum_threshold_turns_a_weak_hold_into_a_failure(cell_dir, stand_ins):

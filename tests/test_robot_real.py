@@ -310,6 +310,17 @@ def test_connect_without_real_extra_says_what_to_install(cell_dir, monkeypatch):
         make_robot(cell_dir).connect()
 
 
+def test_unreachable_arm_is_reported_clearly(cell_dir, stand_ins, monkeypatch):
+    def refuse(hostname, name="panda", realtime_config=None):
+        raise StandInError("libfranka: Connection timeout")
+
+    monkeypatch.setattr(stand_ins.panda_py, "Panda", refuse)
+    r = make_robot(cell_dir, robot_ip="10.9.9.9")
+    with pytest.raises(CommunicationLost, match=r"10\.9\.9\.9.*FCI"):
+        r.connect()
+    assert not r.is_connected
+
+
 def test_connect_configures_and_goes_to_observe_pose(cell_dir, stand_ins):
     r = make_robot(cell_dir, robot_ip="10.0.0.7")
     r.connect()

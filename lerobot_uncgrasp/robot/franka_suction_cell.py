@@ -119,10 +119,20 @@ class FrankaSuctionCell(SuctionCellRobot):
     def connect(self, calibrate: bool = True) -> None:
         self._panda_py, self._libfranka = import_real_drivers()
         s = self.settings
-        self.panda = run_with_timeout(lambda: self._panda_py.Panda(self.robot_ip), s.motion_timeout_s, f"connect arm {self.robot_ip}")
-        self.pump = run_with_timeout(
-            lambda: self._libfranka.VacuumGripper(self.robot_ip), s.gripper_timeout_s, f"connect pump {self.robot_ip}"
-        )
+        try:
+            self.panda = run_with_timeout(lambda: self._panda_py.Panda(self.robot_ip), s.motion_timeout_s, f"connect arm {self.robot_ip}")
+            self.pump = run_with_timeout(
+                lambda: self._libfranka.VacuumGripper(self.robot_ip), s.gripper_timeout_s, f"connect pump {self.robot_ip}"
+            )
+        except CellTimeoutError:
+            self.panda = self.pump = None
+            raise
+        except Exception as e:  # libfranka's NetworkException / IncompatibleVersion arrive as RuntimeError
+            self.panda = self.pump = None
+            raise CommunicationLost(
+                f"Could not connect to the cell at {self.robot_ip} ({e}): check the IP (robot.json or --robot.robot_ip), "
+                f"that FCI is activated in Desk, and that panda-python matches the robot's libfranka version"
+            ) from e
         self.camera.connect()
         self._check_intrinsics()
         if hasattr(self.panda, "get_joint_limits_lower"):  # panda-python >= 1.0 knows FER vs FR3 limits
@@ -130,7 +140,7 @@ class FrankaSuctionCell(SuctionCellRobot):
         self.fault = None
         if not self.is_calibrated:
             logger.warning(
-                "%s has no hand-eye calibration in %s: run `uncgrasp-calibrate --cell %s` (with calibrate=True "
+                "%s has no hand-eye calibration in %s: run `uncgrasp-calibrate hand-eye --cell %s` (with calibrate=True "
                 "this warning is all that happens: the calibration moves the arm through poses with a board mounted)",
                 self, self.cell.directory / "cell.json", self.cell.name,
             )

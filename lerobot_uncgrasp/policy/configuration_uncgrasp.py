@@ -137,7 +137,7 @@ class UncGraspConfig(PreTrainedConfig):
                 f"trunk_channels must be positive ints, trunk_blocks >= 0 and head_hidden >= 1; got "
                 f"{self.trunk_channels}, {self.trunk_blocks}, {self.head_hidden}"
             )
-        self.grid  # noqa: B018 -- raises ValueError for a non-square or empty grid
+        _ = self.grid  # raises ValueError for a non-square or empty grid
         if not self.input_features:
             self.input_features = self.default_input_features()
         if not self.output_features:
@@ -180,7 +180,7 @@ class UncGraspConfig(PreTrainedConfig):
                 H, W, self.map_height, self.map_width,
             )
             self.map_height, self.map_width = H, W
-            self.grid  # noqa: B018 -- the workspace must still have square cells
+            _ = self.grid  # the workspace must still have square cells
         self.input_features = self.default_input_features()
         self.validate_features()
 

@@ -3,6 +3,11 @@
 Data path of one decision: maps (color, height, mask) -> normals from the height map -> one
 vectorised pass of N actors and N critics -> Q, uncertainty and action maps -> argmax over valid
 pixels -> (x, y, z, alpha, beta) in the base frame.
+
+Normals are computed here, in the model's input path, not in a processor step: `forward` applies
+the training augmentation (a rotation of the height map) first, and normals derived afterwards
+stay consistent with the rotated scene by construction; the online learners, which call
+`forward` on replay batches directly, get the same inputs as `lerobot-train`.
 """
 
 from __future__ import annotations
@@ -141,8 +146,9 @@ class UncGraspPolicy(PreTrainedPolicy):
         internals = {"mean": mean, "log_std": log_std, "state_features": state_features, "obs": obs, "v": v}
         return maps, internals
 
+    @torch.no_grad()
     def predict_maps(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """Maps (B, H, W): q, v_epistemic, v_aleatoric, v_total, q_ucb (with the scheduled delta);
+        """Inference only (no gradients). Maps (B, H, W): q, v_epistemic, v_aleatoric, v_total, q_ucb (with the scheduled delta);
         action_map (B, 2, H, W) = mean of the agents' A_mu; member_q (B, N, H, W); and member_var
         (B, N, H, W) for mv or member_quantiles (B, N, K, H, W) for qr."""
         maps, _ = self._predict(batch)

@@ -78,6 +78,7 @@ def main() -> None:
     ap.add_argument("--projection_repeats", type=int, default=20)
     ap.add_argument("--output", default=None)
     args = ap.parse_args()
+    torch.set_num_threads(1)  # as the uncgrasp-make-dataset CLI does
 
     cfg = MakeDatasetConfig(num_scenes=args.num_scenes, camera_width=args.camera_width, camera_height=args.camera_height,
                             commit_every=10)

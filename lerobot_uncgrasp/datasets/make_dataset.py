@@ -397,7 +397,12 @@ def push_dataset(root: Path, cfg: MakeDatasetConfig) -> None:
 
 
 def _run(cfg: MakeDatasetConfig) -> Path:
+    import torch
+
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    # The generator's tensors are small (one map at a time): one thread avoids OpenMP spinning
+    # against MuJoCo and the renderer, which made the labels 10-40x slower on a busy 2-core machine.
+    torch.set_num_threads(1)
     root = make_dataset(cfg)
     print(f"dataset at {root}")
     return root

@@ -280,6 +280,8 @@ class GraspEpisodeWriter:
             if camera_shape is not None and RAW_COLOR not in self.features:
                 raise ValueError(f"Dataset at {self.root} was created without raw camera frames")
         else:
+            if grid_shape is None:  # nothing committed yet: the journal of the first bin tells the shapes
+                grid_shape, camera_shape = self._shapes_from_journal()
             if grid_shape is None:
                 raise ValueError(f"No dataset at {self.root}: give grid_shape to create one")
             self.features = grasp_episode_features(grid_shape, camera_shape)
@@ -371,6 +373,13 @@ class GraspEpisodeWriter:
             self._open = _OpenEpisode(index=index, directory=directory, attempts=attempts)
             if attempts:
                 logger.info("Resuming bin %d with %d journaled attempts", index, len(attempts))
+
+    def _shapes_from_journal(self) -> tuple[tuple[int, int] | None, tuple[int, int] | None]:
+        for path in sorted(self.journal_dir.glob("episode_*/attempt_*.npz")):
+            with np.load(path, allow_pickle=False) as a:
+                camera = tuple(a["raw_color"].shape[:2]) if "raw_color" in a else None
+                return tuple(a["height"].shape), camera
+        return None, None
 
     def _fold_marker(self) -> Path:
         return self.journal_dir / "fold_in_progress.json"

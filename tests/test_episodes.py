@@ -66,6 +66,9 @@ def test_round_trip_keeps_maps_exact_in_metres(tmp_path):
 
     back = load_grasp_attempts(root)
     assert len(back) == 5
+    first_bin_only = tmp_path / "fresh"
+    GraspEpisodeWriter(first_bin_only, grid_shape=(H, W)).add_attempt(written[0])
+    assert len(load_grasp_attempts(first_bin_only)) == 1  # nothing committed yet: read from the journal
     for a, b in zip(written, back, strict=True):
         np.testing.assert_array_equal(a.maps.color, b.maps.color)
         np.testing.assert_allclose(a.maps.height, b.maps.height, rtol=0, atol=1e-7)  # metres, not mm

@@ -154,7 +154,7 @@ def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_d
     try:
         cfg = RecordGraspsConfig(
             robot=twin_config(cell, tmp_path, include_camera_frames=False), policy_path=str(policy_dir), repo_id="user/grasps",
-            root=str(tmp_path / "ds"), attempts_per_bin=2, strategy="ucb", push_to_hub=True,
+            root=str(tmp_path / "ds"), attempts_per_bin=2, strategy="ucb", push_to_hub=True, sync_every_min=0.001,
         )
         stats = record_grasps(cfg, hub_api=HfApi(endpoint=hub.endpoint, token="hf_standin"))
     finally:
@@ -162,6 +162,7 @@ def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_d
         hub.server_close()
     stored = hub.repos[("dataset", "user/grasps")]
     assert stats["pushed"].startswith(hub.endpoint) and "meta/uncgrasp_cell.json" in stored
+    assert stats["synced"] is True  # the background sync's final push, before the explicit one
     card = stored["README.md"].decode()
     assert f"Frames: {stats['attempts']}" in card and "franka_suction_cell_sim" in card and "`ucb/epistemic/fixed`" in card
 

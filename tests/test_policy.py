@@ -193,6 +193,16 @@ def test_greedy_and_ucb_pick_the_argmax_of_their_maps():
     torch.testing.assert_close(sel["uncertainty"], maps["v_epistemic"].reshape(3, -1).gather(1, flat[:, None])[:, 0])
 
 
+def test_sac_exploration_samples_and_greedy_is_deterministic():
+    policy = make_policy(exploration="sac")
+    batch = random_maps(B=2)
+    greedy = [policy.select_action(batch, explore=False) for _ in range(2)]
+    assert torch.equal(greedy[0], greedy[1])
+    explored = [policy.select_action(batch, explore=True) for _ in range(2)]
+    assert not torch.equal(explored[0][:, 3:], explored[1][:, 3:])
+    assert policy.last_selection["delta"] == 0.0 and torch.isfinite(policy.last_selection["q"]).all()
+
+
 def test_cosine_schedule_follows_the_online_step():
     policy = make_policy(exploration="ucb", ucb_schedule="cosine", ucb_schedule_steps=100, ucb_ratio=1.0)
     batch = random_maps(B=1)

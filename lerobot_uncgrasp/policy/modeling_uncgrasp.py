@@ -44,8 +44,10 @@ class UncGraspPolicy(PreTrainedPolicy):
 
     Attributes set by the caller: `explore` (bool, default False: greedy argmax Q with the mean
     action, as evaluation requires); `set_online_step(step)` drives the cosine UCB schedule.
-    After every `select_action`, `last_selection` holds per-sample `pixel` (B, 2) long,
-    `q` (B,), `uncertainty` (B,), `delta` (float) and `no_grasp` (B,) bool.
+    After every `select_action`, `last_selection` holds per-sample `pixel` (B, 2) long (-1 for
+    no grasp), `q` (B,) the ensemble's Q of the executed grasp, `uncertainty` (B,) the configured
+    uncertainty map at that pixel, `delta` (float, the UCB ratio used; 0 unless UCB explored) and
+    `no_grasp` (B,) bool.
     """
 
     config_class = UncGraspConfig
@@ -164,15 +166,15 @@ class UncGraspPolicy(PreTrainedPolicy):
         NaN action and `no_grasp` True."""
         explore = self.explore if explore is None else bool(explore)
         maps, internals = self._predict(batch)
-        action_map, delta = maps["action_map"], 0.0
+        action_map, q_map, delta = maps["action_map"], maps["q"], 0.0
         if not explore:
-            score = maps["q"]
+            score = q_map
         elif self.config.exploration == "ucb":
             score, delta = maps["q_ucb"], self.ucb_delta
         else:
             action_map = self._sample_ensemble_action_map(internals["mean"], internals["log_std"])
             out = self.model.critic(internals["state_features"], action_map.unsqueeze(1))
-            score = self._critic_q(out).mean(dim=1)
+            score = q_map = self._critic_q(out).mean(dim=1)  # Q of the sampled actions
         height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
         B, H, W = score.shape
         flat = torch.where(mask, score, torch.full_like(score, -torch.inf)).reshape(B, H * W)
@@ -186,7 +188,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
         action = torch.stack([x, y, z, alpha, beta], dim=1)
         action[no_grasp] = torch.nan
-        q_at = torch.where(no_grasp, torch.nan, maps["q"][batch_index, rows, cols])
+        q_at = torch.where(no_grasp, torch.nan, q_map[batch_index, rows, cols])  # Q of the executed grasp
         v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1

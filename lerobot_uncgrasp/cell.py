@@ -6,26 +6,15 @@ The twin and the real robot read the same file, so a calibration written there m
 from __future__ import annotations
 
 import json
-import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from lerobot_uncgrasp.resources import data_dir
 from lerobot_uncgrasp.workspace import WorkspaceGrid
 
-
-def _robots_dir() -> Path:
-    """`robots/` of the source tree (editable installs), else the copy a wheel installs under
-    `<prefix>/share/uncgrasp/robots`; `UNCGRASP_ROBOTS_DIR` overrides both."""
-    if os.environ.get("UNCGRASP_ROBOTS_DIR"):
-        return Path(os.environ["UNCGRASP_ROBOTS_DIR"])
-    source = Path(__file__).resolve().parent.parent / "robots"
-    return source if source.is_dir() else Path(sys.prefix) / "share" / "uncgrasp" / "robots"
-
-
-ROBOTS_DIR = _robots_dir()
+ROBOTS_DIR = data_dir("robots")
 DEFAULT_CELL = "franka_suction_cell"
 
 

@@ -8,7 +8,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from string import Template
 
-CARDS_DIR = Path(__file__).resolve().parents[2] / "hub_cards"
+from lerobot_uncgrasp.resources import data_dir
+
+CARDS_DIR = data_dir("hub_cards")
 MODEL_CARD = CARDS_DIR / "model_card.md"
 DATASET_CARD = CARDS_DIR / "dataset_card.md"
 

@@ -31,6 +31,7 @@ WRIST_TO_FLANGE = 0.107
 CLEAR_QPOS = np.array([1.57, -0.6, 0.0, -2.4, 0.0, 1.9, 0.785])
 CONTROL_FREQ = 20
 GOAL_SUBSTEPS = 5  # the interpolated OSC goal is refreshed every this many physics steps (100 Hz)
+TORQUE_SUBSTEPS = 2  # OSC torques are recomputed every this many physics steps (250 Hz; robosuite: 500)
 
 
 def _cup_gripper_factory(scene):
@@ -132,6 +133,7 @@ class ArmDriver:
         self._qvel_idx = np.array(self.robot._ref_joint_vel_indexes)
         self._n_sub = int(round(1.0 / CONTROL_FREQ / model.opt.timestep))
         self._hold_action = None
+        self._parked = False
         self.timing = {"physics_steps": 0, "control_steps": 0}
 
     # -- low level
@@ -141,12 +143,16 @@ class ArmDriver:
         return np.concatenate([lip_base, rotvec])
 
     def step_physics(self) -> None:
-        """One physics step holding the current OSC target (what settling uses in arm mode)."""
-        if self._hold_action is None:
+        """One physics step of the cell (what settling uses). A parked arm is held kinematically at
+        its park pose, out of reach of everything, instead of running the controller."""
+        if self._parked:
             mujoco.mj_step(self.model, self.data)
-            return
-        self.robot.control(self._hold_action, policy_step=False)
-        mujoco.mj_step(self.model, self.data)
+            self.data.qpos[self._qpos_idx] = CLEAR_QPOS
+            self.data.qvel[self._qvel_idx] = 0.0
+        else:
+            if self.timing["physics_steps"] % TORQUE_SUBSTEPS == 0:
+                self.robot.control(self._hold_action, policy_step=False)
+            mujoco.mj_step(self.model, self.data)
         self.timing["physics_steps"] += 1
 
     def _control_step(self, action: np.ndarray, vacuum: VacuumSeal | None = None, held: bool = False):
@@ -156,6 +162,7 @@ class ArmDriver:
         generator would), so the arm does not jerk at the control rate."""
         previous = self._hold_action if self._hold_action is not None else action
         self._hold_action = action
+        self._parked = False
         self.timing["control_steps"] += 1
         hit = None
         for k in range(self._n_sub):
@@ -163,7 +170,7 @@ class ArmDriver:
                 w = min(1.0, (k + GOAL_SUBSTEPS) / self._n_sub)
                 goal = np.concatenate([previous[:3] + w * (action[:3] - previous[:3]), action[3:]])
                 self.robot.control(goal, policy_step=True)
-            else:
+            elif k % TORQUE_SUBSTEPS == 0:
                 self.robot.control(goal, policy_step=False)
             mujoco.mj_step(self.model, self.data)
             self.timing["physics_steps"] += 1
@@ -216,6 +223,8 @@ class ArmDriver:
         """Park the arm out of the camera's view (a reset of the joints, not a simulated motion)."""
         self.data.qpos[self._qpos_idx] = CLEAR_QPOS
         self.data.qvel[self._qvel_idx] = 0.0
+        self.data.ctrl[:] = 0.0
+        self._parked = True
         mujoco.mj_forward(self.model, self.data)
         self.robot.composite_controller.update_state()
         lip_base = self.scene.frame.to_base(self.lip_position())

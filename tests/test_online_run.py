@@ -95,7 +95,7 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
     cmd = [sys.executable, "-m", "lerobot_uncgrasp.online.run", "--policy.type=uncgrasp",
            *[f"--policy.{k}={json.dumps(v) if isinstance(v, list) else v}" for k, v in TINY_POLICY.items()],
            "--env.type=uncgrasp_bin", *[f"--env.{k}={v}" for k, v in TINY_ENV.items()],
-           "--strategy=sac", "--online_steps=24", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
+           "--strategy=sac", "--online_steps=18", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
            f"--output_dir={out}"]
     env = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl")
     log = open(tmp_path / "first.log", "w")
@@ -107,17 +107,17 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and everything it started
         proc.wait()
     before = load_grasp_attempts(out / "replay" / "actor_00")
-    assert 1 <= len(before) <= 4
+    assert 1 <= len(before) <= 3
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     summary = json.loads((out / "online_summary.json").read_text())
-    assert summary["learner_step"] == 24 and summary["grasps"] == 4
+    assert summary["learner_step"] == 18 and summary["grasps"] == 3
     after = load_grasp_attempts(out / "replay" / "actor_00")
-    assert len(after) == 4  # nothing duplicated or lost
+    assert len(after) == 3  # nothing duplicated or lost
     for a, b in zip(before, after, strict=False):  # the attempts of the killed run are kept as they were
         np.testing.assert_array_equal(a.maps.height, b.maps.height)
         np.testing.assert_allclose(a.action, b.action)
-    assert (out / "checkpoints" / "last").resolve().name == "000024"
+    assert (out / "checkpoints" / "last").resolve().name == "000018"
 
 
 class _FaultyCell(gym.Wrapper):

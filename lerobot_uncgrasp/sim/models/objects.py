@@ -80,10 +80,10 @@ def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
         size = (u(0.02, 0.045), u(0.02, 0.04), u(0.018, 0.03))
         return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
     if kind == "cylinder":
-        # Squat (they mostly rest on a cap) and at least 32 mm long with a radius >= 25 mm, so even
+        # Squat (they mostly rest on a cap) and at least 40 mm long with a radius >= 25 mm, so even
         # a cylinder resting on its side offers the cup a surface it can seal on.
         radius = u(0.025, 0.035)
-        size = (radius, u(0.016, 0.7 * radius))  # radius, half-height
+        size = (radius, u(0.02, max(0.022, 0.7 * radius)))  # radius, half-height
         return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
     if kind == "clear_box":
         size = (u(0.02, 0.045), u(0.02, 0.04), u(0.012, 0.03))

@@ -96,7 +96,9 @@ def run_demo(cfg: DemoConfig) -> Path:
             finals[ref] = _cached_eval(out / "eval" / ref, ref, eval_env, seeds, ref)
     timings["4. evaluation (uncgrasp-eval)"] = time.time() - t
 
-    table = write_comparison(out / "results", finals, {"online epistemic adaptive": curve}, "demo: offline vs online")
+    references = {k: finals[k] for k in ("oracle", "random") if k in finals}
+    table = write_comparison(out / "results", finals, {"online epistemic adaptive": curve}, "demo: offline vs online",
+                             references=references)
     maps = sorted((out / "eval").rglob("maps/*.png"))
     lines = [
         "# uncgrasp demo: offline pretraining, online epistemic-adaptive UCB, evaluation", "",

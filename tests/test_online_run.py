@@ -56,12 +56,13 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     runner.start()
     _wait_for(out / "checkpoints" / "000006" / "pretrained_model" / "model.safetensors", 600)
     ray.kill(ray.get_actor("uncgrasp_learner_1", namespace=RAY_NAMESPACE), no_restart=False)  # Ray restarts it
+    ray.kill(ray.get_actor("uncgrasp_actor_0", namespace=RAY_NAMESPACE), no_restart=False)  # and the actor
     runner.join(timeout=600)
     if failure:
         raise failure[0]
     assert not runner.is_alive() and result, "the online run did not finish"
 
-    assert result["restarts"]["learners"] >= 1
+    assert result["restarts"]["learners"] >= 1 and result["restarts"]["actors"] >= 1
     assert result["grasps"] == 3 and result["learner_step"] == 18  # 18 steps at 6 per grasp
     assert 5.0 <= result["achieved_ratio"] <= 6.0
     assert result["grasps_per_minute"] > 0

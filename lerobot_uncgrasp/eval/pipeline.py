@@ -126,12 +126,13 @@ RESULT_COLUMNS = [
 ]
 
 
-def write_comparison(out_dir: Path, finals: dict[str, dict], curves: dict[str, list[dict]], title: str) -> str:
+def write_comparison(out_dir: Path, finals: dict[str, dict], curves: dict[str, list[dict]], title: str,
+                     references: dict[str, dict] | None = None) -> str:
     """results.json, bars.png, curves.png and the Markdown table of one comparison; returns the table."""
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").write_text(json.dumps({"final": finals, "curves": curves}, indent=2, default=str))
     plot_bars(out_dir / "final.png", finals, title=title)
     if curves:
-        plot_curves(out_dir / "curves.png", curves, title=title)
+        plot_curves(out_dir / "curves.png", curves, title=title, references=references)
     rows = [{"method": m, **{k: v for k, v in r.items() if k != "method"}} for m, r in finals.items()]
     return markdown_table(rows, RESULT_COLUMNS)

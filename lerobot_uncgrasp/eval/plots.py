@@ -49,8 +49,9 @@ def plot_map_figure(path: Path, color: np.ndarray, maps: dict[str, np.ndarray], 
     plt.close(fig)
 
 
-def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "") -> None:
-    """curves: {method: [{step, grasp_success_rate, grasp_success_rate_std, clearing_rate, ...}]}."""
+def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "", references: dict[str, dict] | None = None) -> None:
+    """curves: {method: [{step, grasp_success_rate, grasp_success_rate_std, clearing_rate, ...}]};
+    references: {name: metrics} drawn as horizontal lines (e.g. the oracle)."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, key, label in ((axes[0], "grasp_success_rate", "grasp success rate"), (axes[1], "clearing_rate", "clearing rate")):
         for method, rows in curves.items():
@@ -60,6 +61,8 @@ def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "") -> N
             s = np.array([r.get(f"{key}_std", 0.0) for r in rows])
             ax.plot(x, y, marker="o", label=method)
             ax.fill_between(x, y - s, y + s, alpha=0.15)
+        for (name, m), style in zip((references or {}).items(), ("--", ":", "-."), strict=False):
+            ax.axhline(m[key], color="gray", linestyle=style, label=name)
         ax.set_xlabel("online learner steps")
         ax.set_ylabel(label)
         ax.set_ylim(0, 1.05)

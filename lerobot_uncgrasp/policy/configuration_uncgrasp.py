@@ -42,7 +42,9 @@ class UncGraspConfig(PreTrainedConfig):
     huber_kappa: float = 1.0  # threshold of the quantile Huber loss
     min_variance: float = 1e-4  # floor of the mv variance head (keeps the NLL finite)
 
-    # Exploration (used by select_action when policy.explore is true).
+    # Exploration (used by select_action when policy.explore is true). It also picks the actor
+    # objective: "sac" trains on reparameterised samples with the entropy bonus (the baseline),
+    # "ucb" maximises Q at the mean action A_mu, the action UCB executes.
     exploration: str = "ucb"  # "ucb" (argmax Q + delta * V) or "sac" (sample the Gaussian policy)
     uncertainty: str = "epistemic"  # V for UCB: "epistemic", "aleatoric" or "total"
     ucb_ratio: float = 1.0  # delta

@@ -2,9 +2,9 @@
 
 Every layer holds the weights of all E ensemble members stacked on a leading axis and runs them
 as one grouped convolution (1x1 layers as one batched matrix product), so the N agents cost one
-pass through the actor trunk and one through the critic trunk, not a Python loop over agents. Members share no weights and are
-initialised independently. Layouts: a member-stacked feature map is (B, E*C, H, W) with member e
-in channels [e*C, (e+1)*C); heads return (B, N, C, H, W).
+pass through the actor trunk and one through the critic trunk, not a Python loop over agents.
+Members share no weights and are initialised independently. Layouts: a member-stacked feature
+map is (B, E*C, H, W) with member e in channels [e*C, (e+1)*C); heads return (B, N, C, H, W).
 
 Agent j owns member j of the actor trunk and heads and member j of the critic trunk and heads.
 The actor and the critic have separate trunks (not one trunk of 2N members) so that each can have
@@ -130,7 +130,8 @@ class EnsembleConvSAC(nn.Module):
 
     `encode(inputs (B, 8, H, W))` -> (actor_emb, critic_emb), each (B, N*C, H, W);
     `actor(actor_emb)` -> pre-squash mean and log-std (B, N, 2, H, W);
-    `critic(critic_emb, action (B, N, 2, H, W))` -> (B, N, O, H, W) with O = 2 (mv) or K (qr).
+    `critic(critic_state_features(critic_emb), action (B, N or 1, 2, H, W))` -> (B, N, O, H, W)
+    with O = 2 (mv: mean, raw variance) or K (qr: quantiles); `critic_at` does one pixel per sample.
     """
 
     def __init__(

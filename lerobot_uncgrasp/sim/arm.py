@@ -251,8 +251,14 @@ class ArmDriver:
 
     def approach(self, start: np.ndarray, axis: np.ndarray, travel: float) -> str | None:
         """Straight down the approach axis by `travel` (the seal rays found the first touch)."""
-        hit = self._move(start + travel * axis, axis, speed=2 * self.scene.config.approach_speed, settle_tol=0.002,
-                         max_extra_steps=6)
+        # Fast and converged to 2 cm before the first touch, then slowly onto the surface: the OSC
+        # lags laterally on a fast descent (most near the base, where the elbow folds).
+        slow = min(0.02, travel)
+        hit = self._move(start + (travel - slow) * axis, axis, speed=2 * self.scene.config.approach_speed,
+                         settle_tol=0.0015, max_extra_steps=12)
+        if hit is None or not hit.startswith("arm collided"):
+            hit = self._move(start + travel * axis, axis, speed=0.5 * self.scene.config.approach_speed,
+                             settle_tol=0.002, max_extra_steps=4)
         if hit is not None and not hit.startswith("arm collided"):
             hit = None  # the lip stopping short on the surface is what an approach until contact does
         # Stop pressing where the lip is: the vacuum, not the arm, holds the object from here on.

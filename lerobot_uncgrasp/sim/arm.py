@@ -31,7 +31,7 @@ WRIST_TO_FLANGE = 0.107
 CLEAR_QPOS = np.array([1.57, -0.6, 0.0, -2.4, 0.0, 1.9, 0.785])
 CONTROL_FREQ = 20
 GOAL_SUBSTEPS = 5  # the interpolated OSC goal is refreshed every this many physics steps (100 Hz)
-TORQUE_SUBSTEPS = 2  # OSC torques are recomputed every this many physics steps (250 Hz; robosuite: 500)
+TORQUE_SUBSTEPS = 5  # OSC torques are recomputed every this many physics steps (100 Hz; robosuite: 500)
 
 
 def _cup_gripper_factory(scene):
@@ -142,6 +142,12 @@ class ArmDriver:
         rotvec = Rotation.from_matrix(frame_z_along(axis)).as_rotvec()
         return np.concatenate([lip_base, rotvec])
 
+    def _set_goal(self, goal: np.ndarray) -> None:
+        """A new OSC goal without robosuite's per-policy-step proprioception bookkeeping."""
+        controller = self.robot.composite_controller
+        controller.update_state()
+        controller.set_goal(goal)
+
     def step_physics(self) -> None:
         """One physics step of the cell (what settling uses). A parked arm is held kinematically at
         its park pose, out of reach of everything, instead of running the controller."""
@@ -169,8 +175,8 @@ class ArmDriver:
             if k % GOAL_SUBSTEPS == 0:
                 w = min(1.0, (k + GOAL_SUBSTEPS) / self._n_sub)
                 goal = np.concatenate([previous[:3] + w * (action[:3] - previous[:3]), action[3:]])
-                self.robot.control(goal, policy_step=True)
-            elif k % TORQUE_SUBSTEPS == 0:
+                self._set_goal(goal)
+            if k % TORQUE_SUBSTEPS == 0:
                 self.robot.control(goal, policy_step=False)
             mujoco.mj_step(self.model, self.data)
             self.timing["physics_steps"] += 1
@@ -230,7 +236,7 @@ class ArmDriver:
         lip_base = self.scene.frame.to_base(self.lip_position())
         rotvec = Rotation.from_matrix(self.data.site_xmat[self._lip_site].reshape(3, 3)).as_rotvec()
         self._hold_action = np.concatenate([lip_base, rotvec])
-        self.robot.control(self._hold_action, policy_step=True)
+        self._set_goal(self._hold_action)
 
     def clear_view(self) -> None:
         mujoco.mj_forward(self.model, self.data)

@@ -34,14 +34,14 @@ logger = logging.getLogger(__name__)
 class DemoConfig:
     output_dir: Path = Path("outputs/demo")
     quick: bool = False  # an even smaller run (a smoke test of the whole loop)
-    num_scenes: int = 16
+    num_scenes: int = 12
     grid_height: int = 48
     grid_width: int = 64
     camera_height: int = 240
     camera_width: int = 320
     critic: str = "mv"
-    offline_steps: int = 80
-    online_steps: int = 72  # per learner; 12 grasps at 6 steps per grasp
+    offline_steps: int = 40
+    online_steps: int = 48  # per learner; 8 grasps at 6 steps per grasp
     checkpoint_every: int = 24
     eval_scene_seeds: list[int] = field(default_factory=lambda: [900_001])
     eval_num_objects: int = 17

@@ -169,7 +169,8 @@ class Experiment:
                  "", "Rates in %, mean ± std over scenes x repeats.", ""]
         for heading, body in sections:
             lines += [f"## {heading}", "", body, ""]
-        lines += ["Command: `uncgrasp-ablate --experiment=" + c.experiment + (" --quick" if c.quick else "") + "`", ""]
+        cli = " ".join(sys.argv[1:]) if Path(sys.argv[0]).name in ("uncgrasp-ablate", "ablate.py") else f"--experiment={c.experiment}"
+        lines += [f"Command: `uncgrasp-ablate {cli}`", ""]
         path = self.out / "report.md"
         path.write_text("\n".join(lines))
         return path

@@ -5,6 +5,9 @@
 
 export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
+# Several processes share 2 cores (trainer, Ray actors and learners): one OpenMP thread each avoids
+# the spin-waiting that made small-tensor work 10-40x slower here.
+export OMP_NUM_THREADS ?= 1
 DEMO_DIR ?= outputs/demo
 
 setup:

@@ -13,12 +13,11 @@ from dataclasses import dataclass, field
 
 from lerobot.cameras import CameraConfig
 from lerobot.cameras.realsense import RealSenseCameraConfig
-from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.configs import PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.robots.config import RobotConfig
 
 from lerobot_uncgrasp.cell import DEFAULT_CELL
-from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 
 CAMERA_NAME = "d415"
 
@@ -116,14 +115,9 @@ class UncGraspCellEnvConfig(EnvConfig):
         if not isinstance(self.robot, SuctionCellConfig):
             raise ValueError(f"env.robot must be a suction-cell robot (franka_suction_cell[_sim]), got {type(self.robot).__name__}")
         self.robot.grid_height, self.robot.grid_width = self.map_height, self.map_width
-        H, W = self.map_height, self.map_width
-        self.features = {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
-            "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(H, W, 3)),
-            "height": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
-            "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
-        }
-        self.features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+        from lerobot_uncgrasp.sim.env_config import map_env_features
+
+        self.features, self.features_map = map_env_features(self.map_height, self.map_width)
 
     @property
     def package_name(self) -> str:
@@ -138,11 +132,6 @@ class UncGraspCellEnvConfig(EnvConfig):
         return {"robot_config": self.robot, "max_attempts": self.max_attempts, "render_mode": "rgb_array"}
 
     def get_env_processors(self):
-        from lerobot.processor import PolicyProcessorPipeline
+        from lerobot_uncgrasp.sim.env_config import map_env_processors
 
-        from lerobot_uncgrasp.sim.env_config import UncGraspEnvStateToMapsStep
-
-        return (
-            PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(self.map_height, self.map_width)]),
-            PolicyProcessorPipeline(steps=[]),
-        )
+        return map_env_processors(self.map_height, self.map_width)

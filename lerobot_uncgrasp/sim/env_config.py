@@ -68,6 +68,26 @@ class UncGraspEnvStateToMapsStep(ObservationProcessorStep):
         return out
 
 
+def map_env_features(height: int, width: int) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
+    """`features` and `features_map` of an env that serves the top-down maps (twin or cell robot)."""
+    features = {
+        ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
+        "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(height, width, 3)),
+        "height": PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
+        "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
+    }
+    features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+    return features, features_map
+
+
+def map_env_processors(height: int, width: int):
+    """The env pre/post processors: `environment_state` back into the height and mask maps."""
+    return (
+        PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(height, width)]),
+        PolicyProcessorPipeline(steps=[]),
+    )
+
+
 @EnvConfig.register_subclass(ENV_TYPE)
 @dataclass
 class UncGraspBinEnvConfig(EnvConfig):
@@ -94,14 +114,7 @@ class UncGraspBinEnvConfig(EnvConfig):
             raise ValueError(f"env.mode must be 'floating' or 'arm', got {self.mode!r}")
         if self.max_num_objects is not None and self.max_num_objects < self.num_objects:
             raise ValueError(f"max_num_objects ({self.max_num_objects}) < num_objects ({self.num_objects})")
-        H, W = self.map_height, self.map_width
-        self.features = {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
-            "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(H, W, 3)),
-            "height": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
-            "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
-        }
-        self.features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+        self.features, self.features_map = map_env_features(self.map_height, self.map_width)
 
     @property
     def package_name(self) -> str:
@@ -122,10 +135,7 @@ class UncGraspBinEnvConfig(EnvConfig):
         }
 
     def get_env_processors(self):
-        return (
-            PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(self.map_height, self.map_width)]),
-            PolicyProcessorPipeline(steps=[]),
-        )
+        return map_env_processors(self.map_height, self.map_width)
 
 
 register_gym_envs()

@@ -54,9 +54,10 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
 
     runner = threading.Thread(target=run, daemon=True)
     runner.start()
+    _wait_for(out / "replay" / "actor_00.journal" / "episode_000000" / "attempt_0000.npz", 600)
+    ray.kill(ray.get_actor("uncgrasp_actor_0", namespace=RAY_NAMESPACE), no_restart=False)  # Ray restarts it
     _wait_for(out / "checkpoints" / "000006" / "pretrained_model" / "model.safetensors", 600)
-    ray.kill(ray.get_actor("uncgrasp_learner_1", namespace=RAY_NAMESPACE), no_restart=False)  # Ray restarts it
-    ray.kill(ray.get_actor("uncgrasp_actor_0", namespace=RAY_NAMESPACE), no_restart=False)  # and the actor
+    ray.kill(ray.get_actor("uncgrasp_learner_1", namespace=RAY_NAMESPACE), no_restart=False)  # and this learner
     runner.join(timeout=600)
     if failure:
         raise failure[0]

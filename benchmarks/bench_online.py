@@ -61,12 +61,14 @@ def main():
             from ray.cluster_utils import Cluster
 
             cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "resources": {"actor_node": 1}})
-            cluster.add_node(num_cpus=1, resources={"learner_node": 1})
+            cluster.add_node(num_cpus=2, resources={"learner_node": 1})  # 3 learners x 0.5 CPU must fit
             try:
                 results["learners_on_second_node"] = run(tmp, "two_nodes", "ucb", args.grasps, map_shape,
                                                          ray_address=cluster.address,
                                                          learner_resources={"learner_node": 0.01},
                                                          actor_resources={"actor_node": 0.01})
+            except Exception as e:  # keep the single-node figures
+                print(f"two-node run failed: {type(e).__name__}: {e}")
             finally:
                 import ray
 

@@ -60,8 +60,9 @@ def main():
         if args.two_nodes:
             from ray.cluster_utils import Cluster
 
-            cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "resources": {"actor_node": 1}})
-            cluster.add_node(num_cpus=2, resources={"learner_node": 1})  # 3 learners x 0.5 CPU must fit
+            cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "resources": {"actor_node": 1},
+                                                                    "node_ip_address": "127.0.0.1"})
+            cluster.add_node(num_cpus=2, resources={"learner_node": 1}, node_ip_address="127.0.0.1")  # 3 learners x 0.5 CPU must fit
             try:
                 results["learners_on_second_node"] = run(tmp, "two_nodes", "ucb", args.grasps, map_shape,
                                                          ray_address=cluster.address,

@@ -43,8 +43,10 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     if cfg.ray_address:
         ray.init(address=cfg.ray_address, runtime_env=env, namespace=RAY_NAMESPACE)
     else:
+        # A local instance stays on loopback: nothing of it listens on or talks to the machine's
+        # network address.
         ray.init(num_cpus=cfg.num_cpus, include_dashboard=False, runtime_env=env, namespace=RAY_NAMESPACE,
-                 configure_logging=False)
+                 configure_logging=False, _node_ip_address="127.0.0.1")
     return True
 
 

@@ -37,7 +37,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import os
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -59,6 +58,7 @@ from lerobot_uncgrasp.constants import (
     RAW_DEPTH,
     REWARD,
 )
+from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
 from lerobot_uncgrasp.perception.topdown import TopDownMaps
 
 logger = logging.getLogger(__name__)
@@ -212,28 +212,6 @@ class GraspAttempt:
         return frame
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write_bytes(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def _atomic_write_json(path: Path, obj) -> None:
-    _atomic_write_bytes(path, lambda f: f.write(json.dumps(obj, indent=2).encode()))
-
-
 @dataclass
 class _OpenEpisode:
     index: int  # the dataset episode index this bin becomes
@@ -267,8 +245,9 @@ class GraspEpisodeWriter:
         self.repo_id = repo_id
         self.robot_type = robot_type
         self.journal_dir = self.root.parent / f"{self.root.name}.journal"
+        self._transaction = FoldTransaction(self.root, self.journal_dir, "fold_in_progress.json")
         self.journal_dir.mkdir(parents=True, exist_ok=True)
-        self._recover_fold()
+        self._transaction.rollback_if_interrupted()
         if (self.root / "meta" / "info.json").exists():
             info = json.loads((self.root / "meta" / "info.json").read_text())
             self.features = {k: _shape_to_tuple(v) for k, v in info["features"].items()}
@@ -320,7 +299,7 @@ class GraspEpisodeWriter:
             self._open = _OpenEpisode(index=self._num_episodes, directory=directory)
         i = len(self._open.attempts)
         arrays = attempt.to_arrays()
-        _atomic_write_bytes(self._open.directory / f"attempt_{i:04d}.npz", lambda f: np.savez(f, **arrays))
+        atomic_write(self._open.directory / f"attempt_{i:04d}.npz", lambda f: np.savez(f, **arrays))
         self._open.attempts.append(attempt)
         return i
 
@@ -381,20 +360,10 @@ class GraspEpisodeWriter:
                 return tuple(a["height"].shape), camera
         return None, None
 
-    def _fold_marker(self) -> Path:
-        return self.journal_dir / "fold_in_progress.json"
-
     def _fold(self, attempts: list[GraspAttempt]) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        marker = self._fold_marker()
-        backup = self.journal_dir / "meta_backup"
-        existed = (self.root / "meta" / "info.json").exists()
-        shutil.rmtree(backup, ignore_errors=True)
-        if existed:
-            shutil.copytree(self.root / "meta", backup)
-        files_before = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if p.is_file()) if existed else []
-        _atomic_write_json(marker, {"existed": existed, "files": files_before})
+        existed = self._transaction.begin()
 
         if existed:
             ds = LeRobotDataset.resume(self.repo_id, root=self.root, video_backend=VIDEO_BACKEND)
@@ -416,33 +385,10 @@ class GraspEpisodeWriter:
         with _consistent_map_stats():
             ds.save_episode()
         ds.finalize()
-        marker.unlink()
-        _fsync_dir(self.journal_dir)
-        shutil.rmtree(backup, ignore_errors=True)
+        self._transaction.commit()
         self._num_episodes += 1
         self._num_frames += len(attempts)
 
-    def _recover_fold(self) -> None:
-        """Undo a fold that a crash interrupted: restore meta/ and drop files it added."""
-        marker = self._fold_marker()
-        if not marker.exists():
-            return
-        state = json.loads(marker.read_text())
-        logger.warning("Rolling back an interrupted fold into %s", self.root)
-        if not state["existed"]:
-            shutil.rmtree(self.root, ignore_errors=True)
-        else:
-            keep = set(state["files"])
-            shutil.rmtree(self.root / "meta", ignore_errors=True)
-            shutil.copytree(self.journal_dir / "meta_backup", self.root / "meta")
-            for p in sorted(self.root.rglob("*"), reverse=True):
-                rel = str(p.relative_to(self.root))
-                if p.is_file() and rel not in keep and not rel.startswith("meta/"):
-                    p.unlink()
-                elif p.is_dir() and not any(p.iterdir()):
-                    p.rmdir()
-        shutil.rmtree(self.journal_dir / "meta_backup", ignore_errors=True)
-        marker.unlink()
 
 
 @contextlib.contextmanager

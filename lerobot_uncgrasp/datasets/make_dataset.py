@@ -32,7 +32,8 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.datasets.writer import SceneDatasetWriter, atomic_write, atomic_write_json
+from lerobot_uncgrasp.datasets.durable import atomic_write, atomic_write_json
+from lerobot_uncgrasp.datasets.writer import SceneDatasetWriter
 from lerobot_uncgrasp.labels import LabelConfig, best_label_grasp, heuristic_labels
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
 from lerobot_uncgrasp.workspace import WorkspaceGrid

@@ -17,40 +17,16 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
+
 logger = logging.getLogger(__name__)
 
 TASK_KEY = "task"
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: Path, write: Callable) -> None:
-    """Write `path` through a temporary file, fsync, rename: readers see all of it or none."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def atomic_write_json(path: Path, obj) -> None:
-    atomic_write(path, lambda f: f.write(json.dumps(obj, indent=2).encode()))
 
 
 def per_channel_stats(values: np.ndarray, feature_shape: tuple[int, ...]) -> dict[str, np.ndarray]:
@@ -102,8 +78,9 @@ class SceneDatasetWriter:
         self.robot_type = robot_type
         self.on_commit = on_commit
         self.journal_dir = self.root.parent / f"{self.root.name}.journal"
+        self._transaction = FoldTransaction(self.root, self.journal_dir, "commit_in_progress.json")
         self.journal_dir.mkdir(parents=True, exist_ok=True)
-        self._recover()
+        self._transaction.rollback_if_interrupted()
         info_path = self.root / "meta" / "info.json"
         if info_path.exists():
             info = json.loads(info_path.read_text())
@@ -186,19 +163,10 @@ class SceneDatasetWriter:
             frame[TASK_KEY] = str(a[TASK_KEY])
         return frame
 
-    def _marker(self) -> Path:
-        return self.journal_dir / "commit_in_progress.json"
-
     def _fold(self, indices: list[int]) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        marker, backup = self._marker(), self.journal_dir / "meta_backup"
-        existed = (self.root / "meta" / "info.json").exists()
-        shutil.rmtree(backup, ignore_errors=True)
-        if existed:
-            shutil.copytree(self.root / "meta", backup)
-        files_before = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if p.is_file()) if existed else []
-        atomic_write_json(marker, {"existed": existed, "files": files_before})
+        existed = self._transaction.begin()
 
         if existed:
             ds = LeRobotDataset.resume(self.repo_id, root=self.root)
@@ -218,9 +186,7 @@ class SceneDatasetWriter:
         ds.finalize()
         if self.on_commit is not None:
             self.on_commit(self.root)
-        marker.unlink()
-        _fsync_dir(self.journal_dir)
-        shutil.rmtree(backup, ignore_errors=True)
+        self._transaction.commit()
         self._num_committed += len(indices)
 
     def _compact_dense_stats(self, ds) -> None:
@@ -238,25 +204,3 @@ class SceneDatasetWriter:
             return save(episode_index, episode_length, episode_tasks, stats, episode_metadata)
 
         meta.save_episode = save_episode
-
-    def _recover(self) -> None:
-        """Undo a fold that a crash interrupted: restore meta/ and drop the files it added."""
-        marker = self._marker()
-        if not marker.exists():
-            return
-        state = json.loads(marker.read_text())
-        logger.warning("Rolling back an interrupted commit into %s", self.root)
-        if not state["existed"]:
-            shutil.rmtree(self.root, ignore_errors=True)
-        else:
-            keep = set(state["files"])
-            shutil.rmtree(self.root / "meta", ignore_errors=True)
-            shutil.copytree(self.journal_dir / "meta_backup", self.root / "meta")
-            for p in sorted(self.root.rglob("*"), reverse=True):
-                rel = str(p.relative_to(self.root))
-                if p.is_file() and rel not in keep and not rel.startswith("meta/"):
-                    p.unlink()
-                elif p.is_dir() and not any(p.iterdir()):
-                    p.rmdir()
-        shutil.rmtree(self.journal_dir / "meta_backup", ignore_errors=True)
-        marker.unlink()

@@ -15,10 +15,10 @@ import logging
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from lerobot_uncgrasp.robot.observation import observation_to_maps
 from lerobot_uncgrasp.robot.primitive import GraspRefused
+from lerobot_uncgrasp.sim.env_config import grasp_env_spaces
 
 logger = logging.getLogger(__name__)
 
@@ -58,20 +58,7 @@ class CellRobotEnv(gym.Env):
         self._max_episode_steps = self.max_attempts  # read by lerobot-eval's rollout
         self.render_mode = render_mode
         self.keys = keys
-        H, W = robot.grid.shape
-        cell = robot.cell
-        g = robot.grid
-        self.observation_space = spaces.Dict({
-            "pixels": spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), dtype=np.uint8)}),
-            "environment_state": spaces.Box(-1.0, 2.0, (2 * H * W,), dtype=np.float32),
-        })
-        z_lo, z_hi = cell.grasp_z_limits
-        t = cell.max_tilt
-        self.action_space = spaces.Box(
-            low=np.array([g.x_min, g.y_min, z_lo, -t, -t], dtype=np.float32),
-            high=np.array([g.x_max, g.y_max, z_hi, t, t], dtype=np.float32),
-            dtype=np.float32,
-        )
+        self.observation_space, self.action_space = grasp_env_spaces(robot.grid, robot.cell)
         self.task_description = "Pick every object out of the bin with the suction cup."
         self.attempts = 0
         self.last_maps = None

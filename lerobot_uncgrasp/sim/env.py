@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.sim.env_config import grasp_env_spaces
 from lerobot_uncgrasp.sim.scene import BinScene, SceneConfig
 
 TASKS = ("regular", "hard", "mixed")
@@ -61,18 +61,7 @@ class UncGraspBinEnv(gym.Env):
                         camera_height=camera_height, grid_height=grid_height, grid_width=grid_width),
             cell=cell_spec,
         )
-        g, H, W = self.scene.grid, grid_height, grid_width
-        self.observation_space = spaces.Dict({
-            "pixels": spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), dtype=np.uint8)}),
-            "environment_state": spaces.Box(-1.0, 2.0, (2 * H * W,), dtype=np.float32),
-        })
-        z_lo, z_hi = cell_spec.grasp_z_limits
-        t = cell_spec.max_tilt
-        self.action_space = spaces.Box(
-            low=np.array([g.x_min, g.y_min, z_lo, -t, -t], dtype=np.float32),
-            high=np.array([g.x_max, g.y_max, z_hi, t, t], dtype=np.float32),
-            dtype=np.float32,
-        )
+        self.observation_space, self.action_space = grasp_env_spaces(self.scene.grid, cell_spec)
         self.attempts = 0
         self.successes = 0
         self.task_description = f"Pick every object out of the bin with the suction cup ({task} objects)."

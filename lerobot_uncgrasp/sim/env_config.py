@@ -68,6 +68,27 @@ class UncGraspEnvStateToMapsStep(ObservationProcessorStep):
         return out
 
 
+def grasp_env_spaces(grid, cell) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
+    """Observation and action spaces of an env over the top-down maps of `grid` (a WorkspaceGrid)
+    whose grasps (x, y, z, alpha, beta) are bounded by the workspace and the `cell`'s limits."""
+    import numpy as np
+    from gymnasium import spaces
+
+    H, W = grid.shape
+    observation_space = spaces.Dict({
+        "pixels": spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), dtype=np.uint8)}),
+        "environment_state": spaces.Box(-1.0, 2.0, (2 * H * W,), dtype=np.float32),
+    })
+    z_lo, z_hi = cell.grasp_z_limits
+    t = cell.max_tilt
+    action_space = spaces.Box(
+        low=np.array([grid.x_min, grid.y_min, z_lo, -t, -t], dtype=np.float32),
+        high=np.array([grid.x_max, grid.y_max, z_hi, t, t], dtype=np.float32),
+        dtype=np.float32,
+    )
+    return observation_space, action_space
+
+
 def map_env_features(height: int, width: int) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
     """`features` and `features_map` of an env that serves the top-down maps (twin or cell robot)."""
     features = {

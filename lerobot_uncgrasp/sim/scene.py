@@ -53,6 +53,9 @@ class SceneConfig:
     settle_after_grasp: float = 0.4
     approach_standoff: float = 0.12  # pre-grasp distance along the approach axis
     approach_overshoot: float = 0.025  # depth limit beyond the commanded point
+    # Where no seal forms, the cup goes on pressing this far past the first touch, as the real
+    # primitive does (robot.json's contact_push): the push that shifts objects after a failed grasp.
+    contact_push: float = 0.01
     approach_speed: float = 0.15
     lift_speed: float = 0.3  # mean speed of the (cosine-profiled) lift
     depth_model: D415DepthModel = field(default_factory=D415DepthModel)
@@ -405,6 +408,9 @@ class BinScene:
         lip = driver.lip_position()
         seal = evaluate_seal(self.model, self.data, lip - 0.01 * axis, axis, 0.01 + c.approach_overshoot, self.suction)
         outcome = GraspOutcome(success=False, seal=seal, reason=collision or seal.reason)
+        if not seal.sealed and not collision and not math.isnan(first.contact_distance):
+            collision = driver.approach(start, axis, first.contact_distance + c.contact_push)
+            outcome.reason = collision or seal.reason
         vacuum = None
         if seal.sealed and not collision:
             i = self._object_bodies.index(seal.body_id)

@@ -95,3 +95,23 @@ def test_online_config_rejects_contradictions(tmp_path):
         with pytest.raises(ValueError, match=match):
             OnlineConfig(**{**good, **bad}).validate()
     assert OnlineConfig(**good, online_steps=3000, train_ratio=6).max_grasps == 500
+
+
+def test_online_and_record_share_one_set_of_exploration_flags(tmp_path):
+    """`uncgrasp-online` and `uncgrasp-record` parse, check and apply the strategy the same way."""
+    from lerobot_uncgrasp.online.config import OnlineConfig
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+    from lerobot_uncgrasp.robot.config import FrankaSuctionCellSimConfig
+    from lerobot_uncgrasp.robot.record import RecordGraspsConfig
+
+    flags = dict(strategy="ucb", uncertainty="aleatoric", ucb_schedule="fixed", ucb_ratio=0.5)
+    online = OnlineConfig(policy=UncGraspConfig(), output_dir=tmp_path, **flags)
+    record = RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), schedule_steps=100, **flags)
+    assert online.strategy_name() == record.strategy_name() == "ucb/aleatoric/fixed"
+    applied = record.apply_to(UncGraspConfig(), record.schedule_steps)
+    assert (applied.exploration, applied.uncertainty, applied.ucb_ratio, applied.ucb_schedule_steps) == ("ucb", "aleatoric", 0.5, 100)
+    sac = OnlineConfig(policy=UncGraspConfig(), strategy="sac").apply_to(UncGraspConfig(), 3000)
+    assert sac.exploration == "sac" and sac.ucb_ratio == 0.0  # no UCB bonus while sampling
+    assert not RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="offline").explore
+    with pytest.raises(ValueError, match="strategy"):
+        RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="greedy")

@@ -164,7 +164,7 @@ def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_d
     assert stats["pushed"].startswith(hub.endpoint) and "meta/uncgrasp_cell.json" in stored
     assert stats["synced"] is True  # the background sync's final push, before the explicit one
     card = stored["README.md"].decode()
-    assert f"Frames: {stats['attempts']}" in card and "franka_suction_cell_sim" in card and "`ucb/epistemic/fixed`" in card
+    assert f"Frames: {stats['attempts']}" in card and "franka_suction_cell_sim" in card and "`ucb/epistemic/cosine`" in card
 
 
 def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(policy_dir, cell, tmp_path, monkeypatch):

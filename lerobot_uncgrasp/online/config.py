@@ -16,31 +16,24 @@ from lerobot.configs import parser
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
+from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.registry import register_all
 
 register_all()  # the "uncgrasp" policy and the "uncgrasp_bin" env must be known before parsing
 
 logger = logging.getLogger(__name__)
 
-STRATEGIES = ("offline", "sac", "ucb")
-UNCERTAINTIES = ("epistemic", "aleatoric", "total")
-SCHEDULES = ("fixed", "cosine")
-
 
 @dataclass
-class OnlineConfig:
+class OnlineConfig(ExplorationSettings):
     # The policy to start from: `--policy.path=<offline checkpoint>/pretrained_model`, or
     # `--policy.type=uncgrasp` for a fresh one (a smoke test, not the paper).
     policy: PreTrainedConfig | None = None
     env: EnvConfig | None = None
     output_dir: Path | None = None
 
-    # Exploration strategy: `offline` (act greedily, no updates), `sac` (sample the Gaussian policy,
-    # entropy bonus) or `ucb` (argmax of Q + delta * V).
-    strategy: str = "ucb"
-    uncertainty: str = "epistemic"
-    ucb_schedule: str = "cosine"  # `fixed` delta, or cosine decay 1 -> 0 over `online_steps`
-    ucb_ratio: float = 1.0
+    # Exploration: --strategy, --uncertainty, --ucb_schedule, --ucb_ratio (ExplorationSettings);
+    # a cosine delta decays over `online_steps`.
 
     # Learning: `online_steps` training steps per learner (one learner per ensemble agent), at
     # `train_ratio` steps per collected grasp; the grasp budget follows (3000 / 6 = 500 grasps).
@@ -102,12 +95,7 @@ class OnlineConfig:
             raise ValueError("No env: give --env.type=uncgrasp_bin --env.task=hard (or a config with an env)")
         if self.output_dir is None:
             raise ValueError("Give --output_dir: checkpoints, the replay and logs go there, and a rerun resumes from it")
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
-        if self.uncertainty not in UNCERTAINTIES:
-            raise ValueError(f"uncertainty must be one of {UNCERTAINTIES}, got {self.uncertainty!r}")
-        if self.ucb_schedule not in SCHEDULES:
-            raise ValueError(f"ucb_schedule must be one of {SCHEDULES}, got {self.ucb_schedule!r}")
+        self.validate_exploration()
         if self.bootstrap not in ("poisson", "bernoulli", "none"):
             raise ValueError(f"bootstrap must be poisson, bernoulli or none, got {self.bootstrap!r}")
         for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus"):
@@ -132,22 +120,3 @@ class OnlineConfig:
         if not self.learns:
             return self.offline_grasps
         return math.ceil(self.online_steps / self.train_ratio)
-
-    @property
-    def explore(self) -> bool:
-        return self.strategy in ("sac", "ucb")
-
-    def strategy_name(self) -> str:
-        if self.strategy == "ucb":
-            return f"ucb/{self.uncertainty}/{self.ucb_schedule}"
-        return self.strategy
-
-
-def apply_strategy(policy_cfg: PreTrainedConfig, cfg: OnlineConfig) -> PreTrainedConfig:
-    """Write the run's exploration settings into the policy config (in place, returned)."""
-    policy_cfg.exploration = "sac" if cfg.strategy == "sac" else "ucb"
-    policy_cfg.uncertainty = cfg.uncertainty
-    policy_cfg.ucb_schedule = cfg.ucb_schedule if cfg.strategy == "ucb" else "fixed"
-    policy_cfg.ucb_ratio = cfg.ucb_ratio if cfg.strategy == "ucb" else 0.0
-    policy_cfg.ucb_schedule_steps = cfg.online_steps
-    return policy_cfg

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from lerobot_uncgrasp.online.config import OnlineConfig, apply_strategy
+from lerobot_uncgrasp.online.config import OnlineConfig
 
 
 def build_ensemble(policy_cfg, pretrained_path: str | Path | None = None, device: str = "cpu"):
@@ -51,7 +51,7 @@ def make_processors(policy_cfg, pretrained_path: str | Path | None):
 
 def online_policy_config(cfg: OnlineConfig):
     """The policy config of the run, with its exploration settings written in."""
-    return apply_strategy(copy.deepcopy(cfg.policy), cfg)
+    return cfg.apply_to(copy.deepcopy(cfg.policy), cfg.online_steps)
 
 
 def cpu_state(state: dict) -> dict:

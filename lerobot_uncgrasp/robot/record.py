@@ -42,18 +42,18 @@ from lerobot.robots.config import RobotConfig
 from tqdm import tqdm
 
 import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots with draccus)
+from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
 from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
 from lerobot_uncgrasp.robot.primitive import GraspRefused
 
 logger = logging.getLogger(__name__)
 
-STRATEGIES = ("offline", "sac", "ucb")  # as in lerobot_uncgrasp.online.config
 KeySource = Callable[[str], str | None]  # prompt -> the key the operator pressed (None: no answer)
 
 
 @dataclass
-class RecordGraspsConfig:
+class RecordGraspsConfig(ExplorationSettings):
     robot: RobotConfig
     # A `pretrained_model` folder, a training run folder, or a Hub repo id of an uncgrasp policy.
     policy_path: str = ""
@@ -62,11 +62,8 @@ class RecordGraspsConfig:
     root: str | None = None
     num_bins: int = 1
     attempts_per_bin: int = 25  # the paper's episode: 25 attempts or a clear bin
-    # "offline" (greedy argmax Q), "sac" (sample the Gaussian policy) or "ucb" (argmax Q + delta V).
-    strategy: str = "ucb"
-    uncertainty: str = "epistemic"  # V for UCB: epistemic, aleatoric, total
-    ucb_ratio: float = 1.0  # delta
-    ucb_schedule: str = "fixed"  # "fixed" or "cosine" (delta 1 -> 0 over schedule_steps attempts)
+    # Exploration: --strategy, --uncertainty, --ucb_schedule, --ucb_ratio (ExplorationSettings);
+    # a cosine delta decays over `schedule_steps` attempts.
     schedule_steps: int = 3000
     # Ask the operator to confirm or override every success label.
     operator_labels: bool = False
@@ -77,16 +74,9 @@ class RecordGraspsConfig:
     device: str = "cpu"
 
     def __post_init__(self):
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
-        if self.ucb_schedule not in ("fixed", "cosine"):
-            raise ValueError(f"ucb_schedule must be fixed or cosine, got {self.ucb_schedule!r}")
+        self.validate_exploration()
         if self.num_bins < 1 or self.attempts_per_bin < 1:
             raise ValueError("num_bins and attempts_per_bin must be at least 1")
-
-    @property
-    def task(self) -> str:
-        return f"ucb/{self.uncertainty}/{self.ucb_schedule}" if self.strategy == "ucb" else self.strategy
 
 
 def terminal_keys(prompt: str, timeout_s: float | None = None) -> str | None:
@@ -116,16 +106,6 @@ def operator_label(auto_success: bool, keys: KeySource, what: str) -> tuple[bool
         logger.warning("Unknown key %r", key)
 
 
-def configure_policy_strategy(policy_cfg, cfg: RecordGraspsConfig):
-    """Write the strategy into the policy config the way the online run does (`online.config.apply_strategy`)."""
-    policy_cfg.exploration = "sac" if cfg.strategy == "sac" else "ucb"
-    policy_cfg.uncertainty = cfg.uncertainty
-    policy_cfg.ucb_schedule = cfg.ucb_schedule if cfg.strategy == "ucb" else "fixed"
-    policy_cfg.ucb_ratio = cfg.ucb_ratio if cfg.strategy == "ucb" else 0.0
-    policy_cfg.ucb_schedule_steps = cfg.schedule_steps
-    return policy_cfg
-
-
 def load_policy(policy_path: str, cfg: RecordGraspsConfig):
     """(policy, preprocessor, postprocessor) from a local folder or a Hub repo id."""
     from lerobot_uncgrasp.hub.transfer import pull_checkpoint
@@ -134,7 +114,7 @@ def load_policy(policy_path: str, cfg: RecordGraspsConfig):
     from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
 
     path = pull_checkpoint(policy_path)
-    policy_cfg = configure_policy_strategy(UncGraspConfig.from_pretrained(str(path)), cfg)
+    policy_cfg = cfg.apply_to(UncGraspConfig.from_pretrained(str(path)), cfg.schedule_steps)
     policy_cfg.device = cfg.device
     policy = UncGraspPolicy.from_pretrained(str(path), config=policy_cfg).to(cfg.device).eval()
     pre, post = make_processors(policy.config, path)
@@ -171,7 +151,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
     robot = robot if robot is not None else make_robot_from_config(cfg.robot)
     policy, pre, post = policy if policy is not None else load_policy(cfg.policy_path, cfg)
     keys = keys if keys is not None else terminal_keys
-    explore = cfg.strategy != "offline"
+    explore = cfg.explore
     root = Path(cfg.root) if cfg.root else HF_LEROBOT_HOME / cfg.repo_id
     with_frames = bool(getattr(robot.config, "include_camera_frames", False))
     writer = GraspEpisodeWriter(
@@ -245,7 +225,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     maps=observation_to_maps(obs), action=action, success=success, pixel=pixel,
                     q=_scalar(sel.get("q")), uncertainty=_scalar(sel.get("uncertainty")), ucb_ratio=_scalar(sel.get("delta"), 0.0),
                     explore=explore, policy_step=stats["attempts"], error=error, objects_remaining=remaining, done=last,
-                    scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=cfg.task,
+                    scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=cfg.strategy_name(),
                 ))
                 stats["attempts"] += 1
                 stats["successes"] += int(success)

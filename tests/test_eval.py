@@ -82,3 +82,14 @@ def test_cli_evaluates_the_oracle(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert m["method"] == "oracle" and m["scene_seeds"] == [900002] and m["task"] == "hard"
     assert {"grasp_success_rate", "clearing_rate", "attempts", "objects_total", "grasp_success_rate_std"} <= set(m)
+
+
+def test_overriding_one_env_flag_keeps_the_protocols_hard_scenes():
+    """draccus builds `env` from the class defaults once any --env.* flag is given: those defaults
+    must be the protocol's (17 hard objects, 25 attempts), not a training bin."""
+    import draccus
+
+    from lerobot_uncgrasp.eval.run import UncGraspEvalConfig
+
+    cfg = draccus.parse(UncGraspEvalConfig, args=["--env.camera_width=320", "--policy_path=oracle", "--output_dir=/tmp/x"])
+    assert (cfg.env.task, cfg.env.num_objects, cfg.env.max_attempts, cfg.env.camera_width) == ("hard", 17, 25, 320)

@@ -112,9 +112,12 @@ def map_env_processors(height: int, width: int):
 @EnvConfig.register_subclass(ENV_TYPE)
 @dataclass
 class UncGraspBinEnvConfig(EnvConfig):
-    """The simulated suction cell. One env step is one grasp attempt (fps only paces videos)."""
+    """The simulated suction cell. One env step is one grasp attempt (fps only paces videos).
 
-    task: str | None = "regular"  # regular | hard | mixed
+    The defaults are the paper's evaluation bin (17 hard objects, 25 attempts), so a command that
+    overrides only, say, `--env.camera_width` still evaluates on it."""
+
+    task: str | None = "hard"  # regular | hard | mixed
     fps: int = 2
     mode: str = "floating"  # floating (mocap cup) | arm (robosuite Panda + OSC)
     num_objects: int = 17  # objects dropped per scene (the paper's evaluation scenes)

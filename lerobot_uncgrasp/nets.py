@@ -50,11 +50,12 @@ class EnsembleConv2d(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return ensemble_conv(x, self.weight, self.bias, self.stride, self.shared_input)
 
-    def pointwise(self, x: torch.Tensor) -> torch.Tensor:
+    def pointwise(self, x: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
         """A 1x1 layer on member-stacked vectors (B, E, cin) -> (B, E, cout)."""
         if self.kernel != 1:
             raise ValueError("pointwise() is only defined for 1x1 layers")
-        return torch.einsum("bei,eoi->beo", x, self.weight[..., 0, 0]) + self.bias
+        weight, bias = (self.weight.detach(), self.bias.detach()) if detach_weights else (self.weight, self.bias)
+        return torch.einsum("bei,eoi->beo", x, weight[..., 0, 0]) + bias
 
 
 def ensemble_conv(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, stride: int = 1, shared_input: bool = False) -> torch.Tensor:
@@ -187,17 +188,28 @@ class EnsembleConvSAC(nn.Module):
         h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
         return _conv(self.critic_out, h, detach_weights).reshape(B, N, self.critic_outputs, H, W)
 
-    def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
+                  detach_weights: bool = False) -> torch.Tensor:
         """Critic outputs (B, N, O) at one pixel per sample, pixels (B, 2) long (row, col), for
-        actions (B, 2) (the same action for every agent)."""
+        actions (B, 2) (the same action for every agent) or (B, N, 2) (one per agent).
+        `detach_weights` blocks gradients into the critic (actor loss)."""
         B, _, H, W = critic_emb.shape
-        N, C = self.ensemble_size, self.embedding_channels
-        flat = (pixels[:, 0] * W + pixels[:, 1]).long()
-        emb = critic_emb.reshape(B, N * C, H * W).gather(2, flat[:, None, None].expand(B, N * C, 1))
-        emb = emb.reshape(B, N, C)
-        feats = action_features(action[:, None, :].expand(B, N, 2), self.max_tilt)
-        h = F.relu(self.critic_state.pointwise(emb) + self.critic_action.pointwise(feats), inplace=True)
-        return self.critic_out.pointwise(h)
+        N = self.ensemble_size
+        emb = gather_pixels(critic_emb, pixels).reshape(B, N, self.embedding_channels)
+        action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
+        feats = action_features(action, self.max_tilt)
+        h = F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
+                   inplace=True)
+        return self.critic_out.pointwise(h, detach_weights)
+
+
+def gather_pixels(maps: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
+    """The values of maps (B, C, H, W) (or (B, ..., H, W)) at one pixel per sample, pixels (B, 2)
+    long (row, col) -> (B, C) (or (B, ...))."""
+    B, H, W = maps.shape[0], maps.shape[-2], maps.shape[-1]
+    flat = maps.reshape(B, -1, H * W)
+    index = (pixels[:, 0] * W + pixels[:, 1]).long()[:, None, None].expand(B, flat.shape[1], 1)
+    return flat.gather(2, index).reshape(maps.shape[:-2])
 
 
 def _conv(layer: EnsembleConv2d, x: torch.Tensor, detach_weights: bool) -> torch.Tensor:

@@ -291,6 +291,34 @@ def test_no_grasp_transitions_are_left_out_and_bad_pixels_rejected():
         policy.forward(batch)
 
 
+@pytest.mark.parametrize("exploration", ["ucb", "sac"])
+def test_online_actor_loss_reaches_the_action_map_only_at_the_executed_pixel(exploration):
+    """The paper's online objective: on grasp transitions the actor, like the critic, is trained
+    at the selected pixel only (on dense data at every valid pixel)."""
+    policy = make_policy(exploration=exploration).train()
+    captured = {}
+    actor = policy.model.actor
+
+    def keep_actor_maps(emb):
+        mean, raw_log_std = actor(emb)
+        mean.retain_grad()
+        captured["mean"] = mean
+        return mean, raw_log_std
+
+    policy.model.actor = keep_actor_maps
+    batch = random_maps(B=2)
+    batch[ACTION] = torch.tensor([[0.4, 0.0, 0.02, 0.1, -0.1], [0.5, 0.05, 0.0, 0.0, 0.2]])
+    batch[REWARD] = torch.tensor([[1.0], [0.0]])
+    batch[GRASP_PIXEL] = torch.tensor([[3, 4], [10, 20]])
+    loss, _ = policy.forward(batch)
+    loss.backward()
+    touched = captured["mean"].grad.abs().sum(dim=(1, 2)) > 0  # (B, H, W)
+    assert touched.sum() == 2 and touched[0, 3, 4] and touched[1, 10, 20]
+    dense = dense_batch(B=2)
+    policy.forward(dense)[0].backward()
+    assert (captured["mean"].grad.abs().sum(dim=(1, 2)) > 0).float().mean() > 0.5  # most pixels (ReLU zeros aside)
+
+
 def test_transition_critic_is_the_critic_map_at_the_executed_pixel():
     policy = make_policy(critic="qr", num_quantiles=3)
     _, x = policy._inputs(random_maps(B=2))

@@ -30,7 +30,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.nets import INPUT_CHANNELS, EnsembleConvSAC
+from lerobot_uncgrasp.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
 from lerobot_uncgrasp.perception import normals_from_height
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, sanitize_maps
@@ -247,30 +247,46 @@ class UncGraspPolicy(PreTrainedPolicy):
             logs["critic_grasp_loss"] = (critic_grasp.sum() / (n * N)).item()
             logs["q_grasp"] = ((self._critic_q(out_at) * attempted[:, None]).sum() / (n * N)).item()
 
-        # Actor: maximise each agent's own Q on its own action map (critic frozen for this term).
-        mean, log_std = self._actor_maps(actor_emb)
+        # Actor: maximise each agent's own Q on its own action (critic frozen for this term). On
+        # dense data at every valid pixel; on grasp transitions only at the executed pixel, the
+        # paper's online objective: elsewhere the critic has seen no outcome, and an actor chasing
+        # its untrained slope in (alpha, beta) would tilt every pixel away from the surface normals.
+        online = has_transitions and not has_dense
+        mean, log_std = self._actor_maps(actor_emb)  # (B, N, 2, H, W)
+        if online:
+            mean, log_std = gather_pixels(mean, pixels), gather_pixels(log_std, pixels)  # (B, N, 2)
         if c.exploration == "sac":
             u = mean + log_std.exp() * torch.randn_like(mean)
             squashed = torch.tanh(u)
             action = c.max_tilt * squashed
             gaussian = -0.5 * ((u - mean) / log_std.exp()).square() - log_std - 0.5 * math.log(2 * math.pi)
-            log_pi = (gaussian - torch.log(c.max_tilt * (1 - squashed.square()) + 1e-6)).sum(dim=2)  # (B, N, H, W)
+            log_pi = (gaussian - torch.log(c.max_tilt * (1 - squashed.square()) + 1e-6)).sum(dim=2)  # (B, N[, H, W])
         else:
             action = c.max_tilt * torch.tanh(mean)
             log_pi = None
-        q_actor = self._critic_q(self.model.critic(state_features.detach(), action, detach_weights=True))
-        temperature = self.log_temperature.exp().detach()[None, :, None, None]
+        if online:
+            q_actor = self._critic_q(self.model.critic_at(critic_emb.detach(), pixels, action, detach_weights=True))
+            temperature = self.log_temperature.exp().detach()[None, :]
+            valid_n = attempted[:, None]  # (B, 1): one pixel per sample
+        else:
+            q_actor = self._critic_q(self.model.critic(state_features.detach(), action, detach_weights=True))
+            temperature = self.log_temperature.exp().detach()[None, :, None, None]
+            valid_n = valid.unsqueeze(1)
+
+        def reduce(per_pixel: Tensor) -> Tensor:  # -> (B, N)
+            return per_pixel * valid_n if online else _masked_mean(per_pixel, valid_n)
+
         actor_pixel = -q_actor if log_pi is None else temperature * log_pi - q_actor
-        valid_n = valid.unsqueeze(1)
-        actor_loss = _masked_mean(actor_pixel, valid_n)
+        actor_loss = reduce(actor_pixel)
         per_agent = per_agent + actor_loss
         logs["actor_loss"] = actor_loss.mean().item()
         if log_pi is not None:
-            logs["entropy"] = -_masked_mean(log_pi.detach(), valid_n).mean().item()
+            logs["entropy"] = -reduce(log_pi.detach()).mean().item()
             logs["temperature"] = self.log_temperature.exp().mean().item()
             if c.learn_temperature:
                 target_entropy = -2.0 if c.target_entropy is None else c.target_entropy
-                temp_loss = _masked_mean(-self.log_temperature[None, :, None, None] * (log_pi.detach() + target_entropy), valid_n)
+                log_temperature = self.log_temperature[None, :] if online else self.log_temperature[None, :, None, None]
+                temp_loss = reduce(-log_temperature * (log_pi.detach() + target_entropy))
                 per_agent = per_agent + temp_loss
         if has_dense and c.bc_weight > 0:
             bc = _masked_mean((c.max_tilt * torch.tanh(mean) - target_action.unsqueeze(1)).square().sum(dim=2), target_mask.unsqueeze(1))

@@ -75,3 +75,21 @@ def test_configs_carry_the_paper_recipe():
         quick = json.loads((REPO / "configs" / f"offline_{critic}_quick.json").read_text())
         made_quick = json.loads((REPO / "configs" / "make_dataset_quick.json").read_text())
         assert quick["dataset"]["root"] == made_quick["root"] and quick["dataset"]["repo_id"] == made_quick["repo_id"]
+
+
+def test_online_learners_mix_in_the_pretraining_frames(twin_dataset):
+    """`--offline_fraction`: a learner holds the pretraining frames decoded once, and a batch of
+    them trains the policy on its dense targets."""
+    import numpy as np
+
+    from lerobot_uncgrasp.online.learner import load_offline_frames
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+
+    frames = load_offline_frames(REPO_ID, str(twin_dataset))
+    assert frames[OBS_COLOR].shape == (3, 3, 24, 32) and frames[TARGET_Q].shape[0] == 3
+    assert float(frames[OBS_COLOR].max()) <= 1.0 and torch.isfinite(frames[OBS_HEIGHT]).all()
+    policy = UncGraspPolicy(UncGraspConfig(map_height=24, map_width=32, trunk_channels=[8, 16], head_hidden=8)).train()
+    idx = torch.from_numpy(np.array([0, 2]))
+    loss, logs = policy.forward({k: v[idx] for k, v in frames.items()})
+    assert torch.isfinite(loss) and "critic_dense_loss" in logs and "bc_loss" in logs

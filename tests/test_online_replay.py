@@ -115,3 +115,13 @@ def test_online_and_record_share_one_set_of_exploration_flags(tmp_path):
     assert not RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="offline").explore
     with pytest.raises(ValueError, match="strategy"):
         RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="greedy")
+
+
+def test_actors_asking_at_once_never_overshoot_the_grasp_budget(tmp_path):
+    r = Replay(tmp_path / "replay", (H, W), num_actors=2, num_agents=0, max_grasps=2)
+    assert r.may_act(0) == (True, False) and r.may_act(1) == (True, False)  # two grasps in flight
+    assert r.may_act(0) == (True, False)  # asking again keeps actor 0's own slot
+    r.add(0, 0, attempt(0))
+    assert r.may_act(0) == (False, False)  # the last grasp is in flight on actor 1: wait
+    r.add(1, 0, attempt(1))
+    assert r.may_act(0) == (False, True) and r.may_act(1) == (False, True) and r.size == 2

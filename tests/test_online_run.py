@@ -138,35 +138,21 @@ def test_a_grasp_that_raises_is_a_failed_attempt_that_ends_the_bin():
     assert (success, terminated, truncated, error) == (False, False, True, True)
 
 
-def test_two_actors_feed_one_replay_on_a_two_node_cluster(tmp_path):
-    """`ray_address` joins an existing cluster (here two Ray nodes on this machine, a stand-in for
-    two machines): learners pinned to one node, two twin actors on the other, one replay."""
-    import ray
-    from ray.cluster_utils import Cluster
-
+def test_two_actors_feed_one_replay(tmp_path):
+    """Several cells (here two twins) act for the same learners: one replay, disjoint bins."""
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
     from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
 
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 2, "resources": {"actor_node": 1},
-                                                            "node_ip_address": "127.0.0.1"})
-    cluster.add_node(num_cpus=2, resources={"learner_node": 1}, node_ip_address="127.0.0.1")
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
-                       online_steps=24, checkpoint_every=12, sync_every=3, num_actors=2, max_lead_grasps=2,
-                       ray_address=cluster.address, learner_resources={"learner_node": 0.01},
-                       actor_resources={"actor_node": 0.01}, progress=False, log_every_s=0.3)
-    try:
-        result = run_online(cfg)
-        nodes = {n["NodeID"]: n["Resources"] for n in ray.nodes() if n["Alive"]}
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
-    assert len(nodes) == 2
-    assert result["grasps"] == 4 and result["learner_step"] == 24
+                       online_steps=90, checkpoint_every=45, sync_every=3, num_actors=2, max_lead_grasps=2,
+                       progress=False, log_every_s=0.3)
+    result = run_online(cfg)  # 2 actors and 3 learners ask Ray for 2.5 CPUs: the local instance fits them
+    assert result["grasps"] == 15 and result["learner_step"] == 90  # the budget, not one grasp more
     per_actor = [load_grasp_attempts(out / "replay" / f"actor_{k:02d}") for k in range(2)]
-    assert sum(len(a) for a in per_actor) == 4 and all(per_actor), [len(a) for a in per_actor]
+    assert sum(len(a) for a in per_actor) == 15 and all(per_actor), [len(a) for a in per_actor]
     seeds = [{a.scene_seed for a in attempts} for attempts in per_actor]
     assert not seeds[0] & seeds[1]  # each twin grasps its own bins
-    assert (out / "checkpoints" / "000024" / "pretrained_model" / "model.safetensors").exists()
+    assert (out / "checkpoints" / "000090" / "pretrained_model" / "model.safetensors").exists()

@@ -34,13 +34,14 @@ from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
 logger = logging.getLogger(__name__)
 
 EXPERIMENTS = ("uncertainty", "data", "quantiles")
-# (strategy, uncertainty, schedule) of experiment 1, after the offline baseline.
+# (strategy, uncertainty, schedule) of experiment 1, after the offline baseline, in the order they
+# run: the paper's method first (experiment 2 reuses its run), so a cut-short run has it.
 UNCERTAINTY_METHODS = [
+    ("ucb", "epistemic", "cosine"),
     ("sac", "epistemic", "fixed"),
     ("ucb", "epistemic", "fixed"),
     ("ucb", "aleatoric", "fixed"),
     ("ucb", "total", "fixed"),
-    ("ucb", "epistemic", "cosine"),
 ]
 
 
@@ -61,6 +62,8 @@ class AblateConfig:
     online_steps: int = 3000
     checkpoint_every: int = 500
     train_ratio: float = 6.0
+    # Share of learner steps on batches of the pretraining data (dense targets) instead of grasps.
+    offline_fraction: float = 0.0
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])
     quantiles: list[int] = field(default_factory=lambda: [10, 20, 100])
@@ -136,7 +139,9 @@ class Experiment:
         run_online_strategy(run_dir, offline_path, self.online_env, strategy, uncertainty, schedule,
                             online_steps=self.cfg.online_steps, checkpoint_every=self.cfg.checkpoint_every,
                             seed=self.cfg.seed, train_ratio=self.cfg.train_ratio, num_actors=self.cfg.num_actors,
-                            num_cpus=self.cfg.num_cpus)
+                            num_cpus=self.cfg.num_cpus, offline_fraction=self.cfg.offline_fraction,
+                            offline_dataset_root=str(self.dataset) if self.cfg.offline_fraction > 0 else None,
+                            offline_dataset_repo_id=self.cfg.dataset_repo_id)
         return run_dir
 
     def evaluate(self, name: str, path: Path | str) -> dict:
@@ -161,7 +166,8 @@ class Experiment:
         c = self.cfg
         lines = [f"# {title}", "", f"Scale: {c.num_scenes} pretraining scenes, {c.offline_steps} offline steps, "
                  f"{c.online_steps} online steps per learner at {c.train_ratio:g} steps per grasp, N = 3 learners, "
-                 f"checkpoints every {c.checkpoint_every} steps{' (--quick)' if c.quick else ''}.",
+                 f"checkpoints every {c.checkpoint_every} steps{' (--quick)' if c.quick else ''}; "
+                 f"{100 * c.offline_fraction:g} % of the online learner steps on pretraining batches.",
                  f"Online bins: {c.online_task}, {c.online_min_objects}-{c.online_max_objects} objects. Evaluation: "
                  f"{len(c.eval_scene_seeds)} scene(s) of {c.eval_num_objects} {c.online_task} objects, "
                  f"{c.eval_max_attempts} attempts, repeats {c.eval_repeats}, greedy policies.",
@@ -187,6 +193,10 @@ def run_uncertainty(exp: Experiment) -> list[tuple[str, str]]:
             run_dir = exp.online(name, offline_path, strategy, uncertainty, schedule)
             curves[method] = exp.curve(name, run_dir, finals["offline"])
             finals[method] = curves[method][-1]
+        # The tables in the paper's order: the baselines, the uncertainty types, the adaptive delta.
+        order = ["offline", "sac", "epistemic", "aleatoric", "total", "epistemic adaptive"]
+        finals = {m: finals[m] for m in sorted(finals, key=order.index)}
+        curves = {m: curves[m] for m in sorted(curves, key=order.index)}
         table = write_comparison(exp.out / critic, finals, curves, f"{critic.upper()}-ConvSACs: uncertainty type")
         sections.append((f"{critic.upper()}-ConvSACs (final checkpoint)", table + f"\n\n![final]({critic}/final.png) ![curves]({critic}/curves.png)"))
     return sections

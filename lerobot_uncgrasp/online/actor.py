@@ -117,7 +117,7 @@ class GraspActor:
         grasps = empty_resets = 0
         while True:
             t0 = time.perf_counter()
-            may_act, over = ray.get(self.replay.may_act.remote())
+            may_act, over = ray.get(self.replay.may_act.remote(self.actor_id))
             if over:
                 break
             if not may_act:  # the learners are behind: throttle, do not starve them

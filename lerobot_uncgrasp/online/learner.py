@@ -63,12 +63,10 @@ class Learner:
             from lerobot.optim.optimizers import load_optimizer_state
 
             self.optimizer = load_optimizer_state(self.optimizer, Path(optimizer_state_path))
-        self.offline = None
+        self.offline: dict[str, torch.Tensor] | None = None
         self.offline_fraction = offline_fraction
         if offline_dataset and offline_fraction > 0:
-            from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-            self.offline = LeRobotDataset(offline_dataset.get("repo_id") or "local/offline", root=offline_dataset.get("root"))
+            self.offline = load_offline_frames(offline_dataset.get("repo_id") or "local/offline", offline_dataset.get("root"))
         self.rng = np.random.default_rng([seed, agent, self.step])
         self.wait_s = 0.0
         self.train_s = 0.0
@@ -80,9 +78,8 @@ class Learner:
         return out
 
     def _offline_batch(self) -> dict:
-        idx = self.rng.integers(0, len(self.offline), size=self.batch_size)
-        items = [self.offline[int(i)] for i in idx]
-        return {k: torch.stack([it[k] for it in items]) for k in items[0] if isinstance(items[0][k], torch.Tensor)}
+        idx = torch.from_numpy(self.rng.integers(0, len(self.offline[OBS_COLOR]), size=self.batch_size))
+        return {k: v[idx] for k, v in self.offline.items()}
 
     def train_step(self, batch: dict) -> dict:
         self.policy.train()
@@ -129,6 +126,22 @@ class Learner:
 
     def get_step(self) -> int:
         return self.step
+
+
+def load_offline_frames(repo_id: str, root: str | None) -> dict[str, torch.Tensor]:
+    """Every frame of a pretraining dataset as stacked tensors (the maps and dense targets), decoded
+    once: a learner samples them thousands of times (300 scenes at 48 x 64 are about 30 MB)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
+
+    dataset = LeRobotDataset(repo_id, root=root)
+    keys = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
+    missing = [k for k in keys if k not in dataset.features]
+    if missing:
+        raise ValueError(f"{root or repo_id} is not an uncgrasp pretraining dataset: it lacks {missing}")
+    frames = [dataset[i] for i in range(len(dataset))]
+    return {k: torch.stack([f[k] for f in frames]) for k in keys}
 
 
 def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, name: str | None = None,

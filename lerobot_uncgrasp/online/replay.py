@@ -63,6 +63,7 @@ class Replay:
         self.learner_steps = dict.fromkeys(range(num_agents), 0)
         self.learners_active = num_agents > 0
         self.stopped = False
+        self._granted: set[int] = set()  # actors with a grasp in flight (see may_act)
         self._color, self._height, self._mask = [], [], []
         self._action, self._pixel, self._reward = [], [], []
         self._weights = np.zeros((num_agents, 0))
@@ -103,6 +104,7 @@ class Replay:
             raise ValueError(f"Actor {actor_id} sent attempt {seq}, the replay expected {writer.num_attempts}")
         writer.add_attempt(attempt)
         self._append(attempt)
+        self._granted.discard(actor_id)
         return self.size
 
     def num_attempts(self, actor_id: int) -> int:
@@ -128,13 +130,23 @@ class Replay:
     def size(self) -> int:
         return len(self._reward)
 
-    def may_act(self) -> tuple[bool, bool]:
-        """(an actor may run a grasp now, the run is over)."""
+    def may_act(self, actor_id: int = 0) -> tuple[bool, bool]:
+        """(actor `actor_id` may run a grasp now, the run is over).
+
+        A yes holds a slot until that actor's next `add`, so several actors asking at once never
+        overshoot the grasp budget or the learners' lead."""
         over = self.stopped or (self.max_grasps is not None and self.size >= self.max_grasps)
-        if over or not self.learners_active:
-            return (not over), over
-        slowest = min(self.learner_steps.values())
-        return self.size < slowest / self.train_ratio + self.max_lead_grasps, False
+        if over:
+            return False, True
+        others = sum(1 for k in self._granted if k != actor_id)
+        if self.max_grasps is not None and self.size + others >= self.max_grasps:
+            return False, False  # the last grasps are in flight on other actors
+        if self.learners_active:
+            slowest = min(self.learner_steps.values())
+            if self.size + others >= slowest / self.train_ratio + self.max_lead_grasps:
+                return False, False
+        self._granted.add(actor_id)
+        return True, False
 
     def report_learner_step(self, agent: int, step: int) -> None:
         self.learner_steps[agent] = int(step)

@@ -42,12 +42,24 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads)}}
     if cfg.ray_address:
         ray.init(address=cfg.ray_address, runtime_env=env, namespace=RAY_NAMESPACE)
+        resources = ray.cluster_resources()
+        needed = _cpus_needed(cfg, learners_on_gpus=resources.get("GPU", 0.0) > 0 and cfg.learner_device != "cpu")
+        if resources.get("CPU", 0.0) < needed:
+            raise ValueError(f"The cluster at {cfg.ray_address} has {resources.get('CPU', 0.0):g} CPUs; this run's "
+                             f"{cfg.num_actors} actor(s) and learners ask for {needed:g} (0.5 each): they would never start")
     else:
-        # A local instance stays on loopback: nothing of it listens on or talks to the machine's
-        # network address.
-        ray.init(num_cpus=cfg.num_cpus, include_dashboard=False, runtime_env=env, namespace=RAY_NAMESPACE,
-                 configure_logging=False, _node_ip_address="127.0.0.1")
+        # A local instance of its own (address="local": never one that another process or a
+        # `ray start` left on this machine), on loopback: nothing of it listens on or talks to the
+        # machine's network address. Its logical CPUs fit every process the run starts.
+        ray.init(address="local", num_cpus=max(cfg.num_cpus, math.ceil(_cpus_needed(cfg))), include_dashboard=False,
+                 runtime_env=env, namespace=RAY_NAMESPACE, configure_logging=False, _node_ip_address="127.0.0.1")
     return True
+
+
+def _cpus_needed(cfg: OnlineConfig, learners_on_gpus: bool = False) -> float:
+    """Ray CPUs the run's processes ask for: 0.5 per actor and per CPU learner."""
+    learners = cfg.policy.ensemble_size if cfg.learns and not learners_on_gpus else 0
+    return 0.5 * (cfg.num_actors + learners)
 
 
 def _learner_resources(cfg: OnlineConfig, num_agents: int) -> tuple[float, str]:

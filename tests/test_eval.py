@@ -93,3 +93,24 @@ def test_overriding_one_env_flag_keeps_the_protocols_hard_scenes():
 
     cfg = draccus.parse(UncGraspEvalConfig, args=["--env.camera_width=320", "--policy_path=oracle", "--output_dir=/tmp/x"])
     assert (cfg.env.task, cfg.env.num_objects, cfg.env.max_attempts, cfg.env.camera_width) == ("hard", 17, 25, 320)
+
+
+def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_path):
+    from lerobot_uncgrasp.eval.ablate import UNCERTAINTY_METHODS, AblateConfig
+    from lerobot_uncgrasp.eval.pipeline import method_name, write_comparison
+
+    quick = AblateConfig(experiment="data", quick=True, online_steps=96)
+    assert quick.online_steps == 96 and quick.offline_steps == 60 and quick.grid_height == 48  # user's value kept
+    assert AblateConfig().online_steps == 3000 and AblateConfig().offline_steps == 4000  # the paper's scale
+    assert method_name(*UNCERTAINTY_METHODS[0]) == "epistemic adaptive"  # the paper's method runs first
+    with pytest.raises(ValueError, match="experiment"):
+        AblateConfig(experiment="everything")
+    finals = {"offline": {"grasp_success_rate": 0.25, "clearing_rate": 0.5, "attempts": 40},
+              "epistemic adaptive": {"grasp_success_rate": 0.5, "clearing_rate": 0.75, "attempts": 30}}
+    curves = {"epistemic adaptive": [{"step": 0, "grasp_success_rate": 0.25, "clearing_rate": 0.5},
+                                     {"step": 500, "grasp_success_rate": 0.5, "clearing_rate": 0.75}]}
+    table = write_comparison(tmp_path, finals, curves, "t")
+    lines = table.splitlines()
+    assert lines[2].startswith("| offline | 25.0 |") and lines[3].startswith("| epistemic adaptive | 50.0 |")
+    assert (tmp_path / "final.png").stat().st_size > 0 and (tmp_path / "curves.png").stat().st_size > 0
+    assert json.loads((tmp_path / "results.json").read_text())["final"]["offline"]["attempts"] == 40

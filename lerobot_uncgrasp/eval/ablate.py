@@ -63,7 +63,9 @@ class AblateConfig:
     checkpoint_every: int = 500
     train_ratio: float = 6.0
     # Share of learner steps on batches of the pretraining data (dense targets) instead of grasps.
-    offline_fraction: float = 0.0
+    # Not in the paper; on the twin, 600 online steps on grasps alone took the offline MV policy from
+    # 24 % to 14 % grasp success on the hard evaluation bins, with half the steps offline to 28 %.
+    offline_fraction: float = 0.5
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])
     quantiles: list[int] = field(default_factory=lambda: [10, 20, 100])

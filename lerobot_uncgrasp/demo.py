@@ -43,6 +43,7 @@ class DemoConfig:
     offline_steps: int = 40
     online_steps: int = 48  # per learner; 8 grasps at 6 steps per grasp
     checkpoint_every: int = 24
+    offline_fraction: float = 0.5  # online learner steps on pretraining batches (as uncgrasp-ablate)
     eval_scene_seeds: list[int] = field(default_factory=lambda: [900_001])
     eval_num_objects: int = 17
     eval_max_attempts: int = 15
@@ -75,7 +76,9 @@ def run_demo(cfg: DemoConfig) -> Path:
     online_env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, **cam)
     online_dir = out / "online"
     summary = run_online_strategy(online_dir, offline_path, online_env, "ucb", "epistemic", "cosine",
-                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed)
+                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed,
+                                  offline_fraction=cfg.offline_fraction, offline_dataset_repo_id="local/uncgrasp_demo_pretrain",
+                                  offline_dataset_root=str(dataset) if cfg.offline_fraction > 0 else None)
     timings["3. online run (uncgrasp-online)"] = time.time() - t
 
     t = time.time()
@@ -104,7 +107,8 @@ def run_demo(cfg: DemoConfig) -> Path:
         "# uncgrasp demo: offline pretraining, online epistemic-adaptive UCB, evaluation", "",
         f"Pretraining: {cfg.num_scenes} regular scenes on a {cfg.grid_height}x{cfg.grid_width} grid; "
         f"{cfg.offline_steps} offline steps of `lerobot-train` ({cfg.critic.upper()} critic, N = 3).",
-        f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of 10-17 objects "
+        f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of 10-17 objects, "
+        f"{100 * cfg.offline_fraction:g} % of them on pretraining batches "
         f"({summary.get('grasps', '?')} grasps, {summary.get('grasps_per_minute', float('nan')):.1f} grasps/min, "
         f"achieved ratio {summary.get('achieved_ratio', float('nan')):.2f}, online success rate while exploring "
         f"{100 * summary.get('grasp_success_rate', float('nan')):.0f} %).",

@@ -15,13 +15,13 @@ Every step is skipped when its result is already there, so a rerun resumes. The 
 
 import json
 import logging
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot.configs import parser
 
+from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.eval.pipeline import ensure_dataset, run_online_strategy, train_offline, write_comparison
 from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
 from lerobot_uncgrasp.online.checkpoint import list_checkpoints
@@ -140,11 +140,7 @@ def demo_main(cfg: DemoConfig) -> Path:
 
 
 def main() -> None:
-    from lerobot.utils.utils import init_logging
-
-    init_logging()
-    sys.argv = [("--quick=true" if a == "--quick" else a) for a in sys.argv]  # a bare flag, as users type it
-    demo_main()
+    run_command(demo_main, bare_flags=("--quick",))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from lerobot.configs import parser
 
+from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.eval.pipeline import (
     ensure_dataset,
     method_name,
@@ -248,11 +249,7 @@ def ablate_main(cfg: AblateConfig) -> Path:
 
 
 def main() -> None:
-    from lerobot.utils.utils import init_logging
-
-    init_logging()
-    sys.argv = [("--quick=true" if a == "--quick" else a) for a in sys.argv]  # a bare flag, as users type it
-    ablate_main()
+    run_command(ablate_main, bare_flags=("--quick",))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 from tqdm import tqdm
 
+from lerobot_uncgrasp.cli import policy_config_from_path, run_command
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
 from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure
 from lerobot_uncgrasp.registry import register_all
@@ -66,9 +67,7 @@ class UncGraspEvalConfig:
         if path:
             self.policy_path = path
         if self.policy_path and self.policy_path not in REFERENCE_POLICIES:
-            overrides = parser.get_yaml_overrides("policy") + (parser.get_cli_overrides("policy") or [])
-            self.policy = PreTrainedConfig.from_pretrained(self.policy_path, cli_overrides=overrides)
-            self.policy.pretrained_path = Path(self.policy_path)
+            self.policy = policy_config_from_path(self.policy_path)
         if self.env is None:
             self.env = default_eval_env()
         if self.output_dir is not None:
@@ -302,10 +301,7 @@ def eval_main(cfg: UncGraspEvalConfig) -> dict:
 
 
 def main() -> None:
-    from lerobot.utils.utils import init_logging
-
-    init_logging()
-    eval_main()
+    run_command(eval_main)
 
 
 if __name__ == "__main__":

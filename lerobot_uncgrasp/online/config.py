@@ -16,6 +16,7 @@ from lerobot.configs import parser
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
+from lerobot_uncgrasp.cli import policy_config_from_path
 from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.registry import register_all
 
@@ -78,9 +79,7 @@ class OnlineConfig(ExplorationSettings):
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
-            overrides = parser.get_yaml_overrides("policy") + (parser.get_cli_overrides("policy") or [])
-            self.policy = PreTrainedConfig.from_pretrained(policy_path, cli_overrides=overrides)
-            self.policy.pretrained_path = Path(policy_path)
+            self.policy = policy_config_from_path(policy_path)
         if self.output_dir is not None:
             self.output_dir = Path(self.output_dir)
 

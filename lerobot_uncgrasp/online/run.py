@@ -19,6 +19,7 @@ from pathlib import Path
 
 from lerobot.configs import parser
 
+from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.online.actor import make_grasp_actor
 from lerobot_uncgrasp.online.checkpoint import last_checkpoint, save_online_checkpoint
 from lerobot_uncgrasp.online.config import OnlineConfig
@@ -291,10 +292,7 @@ def online_main(cfg: OnlineConfig) -> dict:
 
 
 def main() -> None:
-    from lerobot.utils.utils import init_logging
-
-    init_logging()
-    online_main()
+    run_command(online_main)
 
 
 if __name__ == "__main__":

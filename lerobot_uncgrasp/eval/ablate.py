@@ -113,6 +113,13 @@ def apply_quick(cfg: AblateConfig) -> None:
             setattr(cfg, name, value)
 
 
+def evaluated_as_configured(metrics: dict, cfg: AblateConfig) -> bool:
+    """Whether a stored evaluation used this run's protocol; if not, it is evaluated again (a rerun
+    with other --eval_scene_seeds must not report the old scenes)."""
+    return (metrics.get("scene_seeds") == [int(s) for s in cfg.eval_scene_seeds] and metrics.get("repeats") == cfg.eval_repeats
+            and metrics.get("num_objects") == cfg.eval_num_objects and metrics.get("max_attempts") == cfg.eval_max_attempts)
+
+
 class Experiment:
     """Paths and the shared steps (dataset, offline checkpoints, online runs, evaluations)."""
 
@@ -150,15 +157,17 @@ class Experiment:
     def evaluate(self, name: str, path: Path | str) -> dict:
         out = self.root / "eval" / name
         if (out / "metrics.json").exists():
-            return json.loads((out / "metrics.json").read_text())
+            metrics = json.loads((out / "metrics.json").read_text())
+            if evaluated_as_configured(metrics, self.cfg):
+                return metrics
         return evaluate(str(path), self.eval_env, self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1,
                         label=name)
 
     def curve(self, name: str, run_dir: Path, offline_metrics: dict) -> list[dict]:
         out = self.root / "eval" / f"{name}_curve"
-        if (out / "curve.csv").exists() and (out / "rows.json").exists():
-            rows = json.loads((out / "rows.json").read_text())
-        else:
+        rows = json.loads((out / "rows.json").read_text()) if (out / "rows.json").exists() else []
+        steps = [s for s, _ in list_checkpoints(run_dir)]
+        if not (rows and [r["step"] for r in rows] == steps and all(evaluated_as_configured(r, self.cfg) for r in rows)):
             rows = evaluate_curve([(s, str(p)) for s, p in list_checkpoints(run_dir)], self.eval_env,
                                   self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1, method=name)
             (out / "rows.json").write_text(json.dumps(rows, indent=2))

@@ -64,8 +64,9 @@ class AblateConfig:
     checkpoint_every: int = 500
     train_ratio: float = 6.0
     # Share of learner steps on batches of the pretraining data (dense targets) instead of grasps.
-    # Not in the paper; on the twin, 600 online steps on grasps alone took the offline MV policy from
-    # 24 % to 14 % grasp success on the hard evaluation bins, with half the steps offline to 28 %.
+    # Not in the paper. On the twin (MV, 2 hard evaluation scenes) 600 online steps on grasps alone
+    # took the offline policy from 24 % to 14 % grasp success; with half the steps offline (measured
+    # with the actor still trained at every pixel) it reached 28 %, and 30 % after 1500 steps (10 scenes).
     offline_fraction: float = 0.5
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])

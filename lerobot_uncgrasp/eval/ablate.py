@@ -66,7 +66,7 @@ class AblateConfig:
     # Share of learner steps on batches of the pretraining data (dense targets) instead of grasps.
     # Not in the paper. On the twin (MV, 2 hard evaluation scenes) 600 online steps on grasps alone
     # took the offline policy from 24 % to 14 % grasp success; with half the steps offline (measured
-    # with the actor still trained at every pixel) it reached 28 %, and 30 % after 1500 steps (10 scenes).
+    # with the actor still trained at every pixel) 28 %; epistemic UCB with it: 30 % after 1500 steps (10 scenes).
     offline_fraction: float = 0.5
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])

@@ -13,7 +13,6 @@ Every step is skipped when its result is already there, so a rerun resumes. The 
 (a few minutes of training on 2 CPU cores): the demo shows the machinery, not the paper's numbers.
 """
 
-import json
 import logging
 import time
 from dataclasses import dataclass, field
@@ -22,9 +21,14 @@ from pathlib import Path
 from lerobot.configs import parser
 
 from lerobot_uncgrasp.cli import run_command
-from lerobot_uncgrasp.eval.pipeline import ensure_dataset, run_online_strategy, train_offline, write_comparison
-from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
-from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+from lerobot_uncgrasp.eval.pipeline import (
+    cached_curve,
+    cached_evaluate,
+    ensure_dataset,
+    run_online_strategy,
+    train_offline,
+    write_comparison,
+)
 from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
@@ -84,19 +88,13 @@ def run_demo(cfg: DemoConfig) -> Path:
     t = time.time()
     eval_env = UncGraspBinEnvConfig(task="hard", num_objects=cfg.eval_num_objects, max_attempts=cfg.eval_max_attempts, **cam)
     seeds = cfg.eval_scene_seeds
-    finals = {"offline": _cached_eval(out / "eval" / "offline", str(offline_path), eval_env, seeds, "offline")}
-    rows_path = out / "eval" / "online_curve" / "rows.json"
-    if rows_path.exists():
-        rows = json.loads(rows_path.read_text())
-    else:
-        rows = evaluate_curve([(s, str(p)) for s, p in list_checkpoints(online_dir)], eval_env, seeds,
-                              out / "eval" / "online_curve", method="online epistemic adaptive")
-        rows_path.write_text(json.dumps(rows, indent=2))
+    finals = {"offline": cached_evaluate(out / "eval" / "offline", str(offline_path), eval_env, seeds, label="offline")}
+    rows = cached_curve(out / "eval" / "online_curve", online_dir, eval_env, seeds, method="online epistemic adaptive")
     curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
     finals["online epistemic adaptive"] = curve[-1]
     if cfg.references:
         for ref in ("oracle", "random"):
-            finals[ref] = _cached_eval(out / "eval" / ref, ref, eval_env, seeds, ref)
+            finals[ref] = cached_evaluate(out / "eval" / ref, ref, eval_env, seeds, label=ref)
     timings["4. evaluation (uncgrasp-eval)"] = time.time() - t
 
     references = {k: finals[k] for k in ("oracle", "random") if k in finals}
@@ -126,12 +124,6 @@ def run_demo(cfg: DemoConfig) -> Path:
     report.write_text("\n".join(lines))
     print(report.read_text())
     return report
-
-
-def _cached_eval(out: Path, path: str, env_cfg, seeds, label: str) -> dict:
-    if (out / "metrics.json").exists():
-        return json.loads((out / "metrics.json").read_text())
-    return evaluate(path, env_cfg, seeds, out, label=label)
 
 
 @parser.wrap()

@@ -17,3 +17,13 @@ import torch  # noqa: E402
 def _seed_torch():
     torch.manual_seed(0)
     yield
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Tiny maps gain nothing from intra-op threads, and on a busy 2-core machine OpenMP's spinning
+    threads slow small-tensor loops down tenfold."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -96,8 +96,9 @@ def test_overriding_one_env_flag_keeps_the_protocols_hard_scenes():
 
 
 def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_path):
-    from lerobot_uncgrasp.eval.ablate import UNCERTAINTY_METHODS, AblateConfig, evaluated_as_configured
-    from lerobot_uncgrasp.eval.pipeline import method_name, write_comparison
+    from lerobot_uncgrasp.eval.ablate import UNCERTAINTY_METHODS, AblateConfig
+    from lerobot_uncgrasp.eval.pipeline import evaluated_with, method_name, write_comparison
+    from lerobot_uncgrasp.eval.run import default_eval_env
 
     quick = AblateConfig(experiment="data", quick=True, online_steps=96)
     assert quick.online_steps == 96 and quick.offline_steps == 60 and quick.grid_height == 48  # user's value kept
@@ -106,8 +107,8 @@ def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_pa
     with pytest.raises(ValueError, match="experiment"):
         AblateConfig(experiment="everything")
     stored = {"scene_seeds": [900001, 900002], "repeats": 1, "num_objects": 17, "max_attempts": 25}
-    assert evaluated_as_configured(stored, AblateConfig())
-    assert not evaluated_as_configured(stored, AblateConfig(eval_scene_seeds=[900001, 900002, 900003]))  # evaluated again
+    assert evaluated_with(stored, default_eval_env(), AblateConfig().eval_scene_seeds, AblateConfig().eval_repeats)
+    assert not evaluated_with(stored, default_eval_env(), [900001, 900002, 900003], 1)  # evaluated again
     finals = {"offline": {"grasp_success_rate": 0.25, "clearing_rate": 0.5, "attempts": 40},
               "epistemic adaptive": {"grasp_success_rate": 0.5, "clearing_rate": 0.75, "attempts": 30}}
     curves = {"epistemic adaptive": [{"step": 0, "grasp_success_rate": 0.25, "clearing_rate": 0.5},

@@ -26,15 +26,7 @@ from lerobot_uncgrasp.workspace import WorkspaceGrid
 
 H, W = 24, 32  # square cells on the default 0.40 x 0.30 m workspace
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Tiny maps gain nothing from intra-op threads; on a busy machine OpenMP's spinning makes them slower.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def make_policy(**overrides) -> UncGraspPolicy:

@@ -17,16 +17,7 @@ from lerobot_uncgrasp.constants import (
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
 
 H, W, SIDE, B = 24, 32, 6, 8
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Tiny maps gain nothing from intra-op threads, and on a busy 2-core machine OpenMP's
-    # spinning threads slow these loops down tenfold.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 TARGET_TILT = (0.3, -0.2)
 
 

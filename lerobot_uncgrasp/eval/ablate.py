@@ -12,7 +12,6 @@ disk, so a rerun resumes. Each experiment writes `<work_dir>/<experiment>/`: rep
 Markdown tables, the seeds and the commands), results.json, final.png and curves.png per group.
 """
 
-import json
 import logging
 import sys
 from dataclasses import dataclass, field, fields
@@ -22,14 +21,15 @@ from lerobot.configs import parser
 
 from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.eval.pipeline import (
+    cached_curve,
+    cached_evaluate,
     ensure_dataset,
     method_name,
     run_online_strategy,
     train_offline,
     write_comparison,
 )
-from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS, evaluate, evaluate_curve
-from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS
 from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
@@ -44,6 +44,8 @@ UNCERTAINTY_METHODS = [
     ("ucb", "aleatoric", "fixed"),
     ("ucb", "total", "fixed"),
 ]
+# The tables in the paper's order: the baselines, the uncertainty types, the adaptive delta.
+TABLE_ORDER = ["offline", "sac", "epistemic", "aleatoric", "total", "epistemic adaptive"]
 
 
 @dataclass
@@ -114,13 +116,6 @@ def apply_quick(cfg: AblateConfig) -> None:
             setattr(cfg, name, value)
 
 
-def evaluated_as_configured(metrics: dict, cfg: AblateConfig) -> bool:
-    """Whether a stored evaluation used this run's protocol; if not, it is evaluated again (a rerun
-    with other --eval_scene_seeds must not report the old scenes)."""
-    return (metrics.get("scene_seeds") == [int(s) for s in cfg.eval_scene_seeds] and metrics.get("repeats") == cfg.eval_repeats
-            and metrics.get("num_objects") == cfg.eval_num_objects and metrics.get("max_attempts") == cfg.eval_max_attempts)
-
-
 class Experiment:
     """Paths and the shared steps (dataset, offline checkpoints, online runs, evaluations)."""
 
@@ -156,22 +151,12 @@ class Experiment:
         return run_dir
 
     def evaluate(self, name: str, path: Path | str) -> dict:
-        out = self.root / "eval" / name
-        if (out / "metrics.json").exists():
-            metrics = json.loads((out / "metrics.json").read_text())
-            if evaluated_as_configured(metrics, self.cfg):
-                return metrics
-        return evaluate(str(path), self.eval_env, self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1,
-                        label=name)
+        return cached_evaluate(self.root / "eval" / name, str(path), self.eval_env, self.cfg.eval_scene_seeds,
+                               self.cfg.eval_repeats, label=name)
 
     def curve(self, name: str, run_dir: Path, offline_metrics: dict) -> list[dict]:
-        out = self.root / "eval" / f"{name}_curve"
-        rows = json.loads((out / "rows.json").read_text()) if (out / "rows.json").exists() else []
-        steps = [s for s, _ in list_checkpoints(run_dir)]
-        if not (rows and [r["step"] for r in rows] == steps and all(evaluated_as_configured(r, self.cfg) for r in rows)):
-            rows = evaluate_curve([(s, str(p)) for s, p in list_checkpoints(run_dir)], self.eval_env,
-                                  self.cfg.eval_scene_seeds, out, self.cfg.eval_repeats, map_scenes=1, method=name)
-            (out / "rows.json").write_text(json.dumps(rows, indent=2))
+        rows = cached_curve(self.root / "eval" / f"{name}_curve", run_dir, self.eval_env, self.cfg.eval_scene_seeds,
+                            self.cfg.eval_repeats, method=name)
         start = {"step": 0, **{k: v for k, v in offline_metrics.items() if k != "per_episode"}}
         return [start, *rows]
 
@@ -206,10 +191,8 @@ def run_uncertainty(exp: Experiment) -> list[tuple[str, str]]:
             run_dir = exp.online(name, offline_path, strategy, uncertainty, schedule)
             curves[method] = exp.curve(name, run_dir, finals["offline"])
             finals[method] = curves[method][-1]
-        # The tables in the paper's order: the baselines, the uncertainty types, the adaptive delta.
-        order = ["offline", "sac", "epistemic", "aleatoric", "total", "epistemic adaptive"]
-        finals = {m: finals[m] for m in sorted(finals, key=order.index)}
-        curves = {m: curves[m] for m in sorted(curves, key=order.index)}
+        finals = {m: finals[m] for m in sorted(finals, key=TABLE_ORDER.index)}
+        curves = {m: curves[m] for m in sorted(curves, key=TABLE_ORDER.index)}
         table = write_comparison(exp.out / critic, finals, curves, f"{critic.upper()}-ConvSACs: uncertainty type")
         sections.append((f"{critic.upper()}-ConvSACs (final checkpoint)", table + f"\n\n![final]({critic}/final.png) ![curves]({critic}/curves.png)"))
     return sections

@@ -98,6 +98,41 @@ def method_name(strategy: str, uncertainty: str = "epistemic", schedule: str = "
     return f"{uncertainty}" + (" adaptive" if schedule == "cosine" else "")
 
 
+def evaluated_with(metrics: dict, env_cfg, scene_seeds: list[int], repeats: int) -> bool:
+    """Whether a stored evaluation used this protocol (scenes, repeats, objects, attempts): a rerun
+    with other settings must evaluate again, not report the old scenes."""
+    return (metrics.get("scene_seeds") == [int(s) for s in scene_seeds] and metrics.get("repeats") == repeats
+            and metrics.get("num_objects") == env_cfg.num_objects and metrics.get("max_attempts") == env_cfg.max_attempts)
+
+
+def cached_evaluate(out: Path, policy_path: str, env_cfg, scene_seeds: list[int], repeats: int = 1, label: str | None = None) -> dict:
+    """`evaluate` into `out`, or its stored metrics.json if that used the same protocol."""
+    from lerobot_uncgrasp.eval.run import evaluate
+
+    if (Path(out) / "metrics.json").exists():
+        metrics = json.loads((Path(out) / "metrics.json").read_text())
+        if evaluated_with(metrics, env_cfg, scene_seeds, repeats):
+            return metrics
+    return evaluate(str(policy_path), env_cfg, scene_seeds, out, repeats, map_scenes=1, label=label)
+
+
+def cached_curve(out: Path, run_dir: Path, env_cfg, scene_seeds: list[int], repeats: int = 1, method: str = "policy") -> list[dict]:
+    """`evaluate_curve` over every checkpoint of an online run (rows.json in `out`), reusing the
+    stored rows if they cover the same checkpoints under the same protocol."""
+    from lerobot_uncgrasp.eval.run import evaluate_curve
+    from lerobot_uncgrasp.online.checkpoint import list_checkpoints
+
+    rows_path = Path(out) / "rows.json"
+    rows = json.loads(rows_path.read_text()) if rows_path.exists() else []
+    checkpoints = list_checkpoints(run_dir)
+    if rows and [r["step"] for r in rows] == [s for s, _ in checkpoints] and all(
+            evaluated_with(r, env_cfg, scene_seeds, repeats) for r in rows):
+        return rows
+    rows = evaluate_curve([(s, str(p)) for s, p in checkpoints], env_cfg, scene_seeds, out, repeats, map_scenes=1, method=method)
+    rows_path.write_text(json.dumps(rows, indent=2))
+    return rows
+
+
 def markdown_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
     """rows of dicts -> a Markdown table; columns = [(key, header)]; floats as percentages where in [0, 1]."""
     def fmt(key, v):

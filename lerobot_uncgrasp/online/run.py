@@ -43,10 +43,11 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads)}}
     if cfg.ray_address:
         ray.init(address=cfg.ray_address, runtime_env=env, namespace=RAY_NAMESPACE)
-        resources = ray.cluster_resources()
-        needed = _cpus_needed(cfg, learners_on_gpus=resources.get("GPU", 0.0) > 0 and cfg.learner_device != "cpu")
-        if resources.get("CPU", 0.0) < needed:
-            raise ValueError(f"The cluster at {cfg.ray_address} has {resources.get('CPU', 0.0):g} CPUs; this run's "
+        learner_gpus, _ = _learner_resources(cfg, cfg.policy.ensemble_size)
+        needed = _cpus_needed(cfg, learners_on_gpus=learner_gpus > 0)
+        available = ray.cluster_resources().get("CPU", 0.0)
+        if available < needed:
+            raise ValueError(f"The cluster at {cfg.ray_address} has {available:g} CPUs; this run's "
                              f"{cfg.num_actors} actor(s) and learners ask for {needed:g} (0.5 each): they would never start")
     else:
         # A local instance of its own (address="local": never one that another process or a

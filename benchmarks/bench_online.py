@@ -27,7 +27,7 @@ def run(tmp: Path, name: str, strategy: str, grasps: int, map_shape, ray_address
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     H, W = map_shape
     cfg = OnlineConfig(

@@ -1,6 +1,6 @@
 """Feature keys and conventions shared by the policy, the twin, the real cell and the datasets.
 
-Top-down maps live on the metric workspace grid of `lerobot_uncgrasp.workspace.WorkspaceGrid`
+Top-down maps live on the metric workspace grid of `lerobot_uncgrasp.cell.workspace.WorkspaceGrid`
 (row 0 is the +y edge of the bin, column 0 its -x edge). Shapes below are per sample.
 """
 

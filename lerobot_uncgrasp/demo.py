@@ -29,7 +29,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     train_offline,
     write_comparison,
 )
-from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
 

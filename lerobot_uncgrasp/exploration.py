@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from lerobot_uncgrasp.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
+from lerobot_uncgrasp.policy.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
 
 # `offline`: act greedily and never update; `sac`: sample the Gaussian policy (the baseline);
 # `ucb`: argmax of Q + delta * V.

@@ -11,7 +11,7 @@ import logging
 
 _PARTS = (
     "lerobot_uncgrasp.policy.configuration_uncgrasp",  # PreTrainedConfig "uncgrasp"
-    "lerobot_uncgrasp.sim.env_config",  # EnvConfig "uncgrasp_bin" and its gym ids
+    "lerobot_uncgrasp.envs.configs",  # EnvConfig "uncgrasp_bin" and its gym ids
     "lerobot_uncgrasp.robot.config",  # RobotConfigs "franka_suction_cell", "franka_suction_cell_sim"
 )
 

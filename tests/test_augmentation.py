@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from lerobot_uncgrasp.augmentation import augment_dense_batch, color_jitter, rotate_tilt_angles
+from lerobot_uncgrasp.policy.augmentation import augment_dense_batch, color_jitter, rotate_tilt_angles
 from lerobot_uncgrasp.constants import (
     GRASP_PIXEL,
     OBS_COLOR,
@@ -15,7 +15,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception import normals_from_height
-from lerobot_uncgrasp.workspace import angles_from_normals, approach_from_angles
+from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 
 H = W = 16
 
@@ -26,7 +26,7 @@ def _config(rotation=0.0, translation=0.0, jitter=0.0):
 
 def _rotate_by(batch, theta, monkeypatch, shift=(0.0, 0.0)):
     """Augment with a pinned motion: the sampler is replaced so the angle and shift are exact."""
-    import lerobot_uncgrasp.augmentation as aug
+    import lerobot_uncgrasp.policy.augmentation as aug
 
     B = batch[OBS_HEIGHT].shape[0]
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_COLOR, OBS_HEIGHT, OBS_MASK, REWARD
-from lerobot_uncgrasp.episodes import (
+from lerobot_uncgrasp.datasets.episodes import (
     GraspAttempt,
     GraspEpisodeWriter,
     grasp_episode_features,
@@ -105,7 +105,7 @@ CHILD = textwrap.dedent(
     import numpy as np
     sys.path.insert(0, {tests!r})
     from test_episodes import make_attempt, H, W
-    from lerobot_uncgrasp.episodes import GraspEpisodeWriter
+    from lerobot_uncgrasp.datasets.episodes import GraspEpisodeWriter
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root, total, per_bin, die_in_fold = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])

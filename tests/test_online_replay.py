@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lerobot_uncgrasp.constants import GRASP_PIXEL, OBS_COLOR, REWARD
-from lerobot_uncgrasp.episodes import GraspAttempt
+from lerobot_uncgrasp.datasets.episodes import GraspAttempt
 from lerobot_uncgrasp.online.parameters import ParameterBuffer
 from lerobot_uncgrasp.online.replay import Replay, bootstrap_weights
 from lerobot_uncgrasp.perception import TopDownMaps
@@ -85,7 +85,7 @@ def test_parameter_buffer_versions_and_complete_snapshots():
 def test_online_config_rejects_contradictions(tmp_path):
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     good = dict(policy=UncGraspConfig(), env=UncGraspBinEnvConfig(task="hard"), output_dir=tmp_path)
     OnlineConfig(**good).validate()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from lerobot_uncgrasp.episodes import load_grasp_attempts
+from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
 
 pytestmark = pytest.mark.timeout(900)  # Ray + the twin in several processes: slow on a loaded 2-core machine
 
@@ -39,7 +39,7 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     from lerobot_uncgrasp.online.run import RAY_NAMESPACE, run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
     from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
-    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
@@ -143,7 +143,7 @@ def test_two_actors_feed_one_replay(tmp_path):
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 
-from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
 from lerobot_uncgrasp.robot.record import RecordGraspsConfig, main, operator_label, record_grasps
-from lerobot_uncgrasp.workspace import WorkspaceGrid
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 H, W = 24, 32
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
@@ -170,7 +170,7 @@ def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_d
 def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(policy_dir, cell, tmp_path, monkeypatch):
     from test_robot_real import StandInError
 
-    from lerobot_uncgrasp.robot.primitive import CommunicationLost
+    from lerobot_uncgrasp.cell.grasp import CommunicationLost
 
     log = []
     panda_py, libfranka = make_panda_py(log)

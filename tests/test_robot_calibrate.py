@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_robot_real import make_panda_py, make_pyrealsense2
 
-from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.robot.calibrate import (
     board_image,
     calibrate_hand_eye_on_robot,

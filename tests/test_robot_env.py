@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 
-from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig, UncGraspCellEnvConfig
+from lerobot_uncgrasp.envs.configs import UncGraspCellEnvConfig
+from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
 
 H, W = 24, 32
 INFO_KEYS = {"is_success", "grasp_success", "objects_total", "objects_remaining", "refused", "refusal_reason", "attempts"}
@@ -55,7 +56,7 @@ def test_twin_through_the_robot_interface_keeps_the_env_contract(cell, tmp_path)
 
 
 def test_refused_grasp_is_a_zero_reward_step_that_moves_nothing(cell, tmp_path):
-    import lerobot_uncgrasp.robot.env  # noqa: F401  (registers the gym ids)
+    import lerobot_uncgrasp.envs.configs  # noqa: F401  (registers the gym ids)
 
     robot = FrankaSuctionCellSimConfig(cell=str(cell), num_objects=2, camera_width=160, camera_height=120, calibration_dir=tmp_path / "c")
     cfg = UncGraspCellEnvConfig(robot=robot, map_height=H, map_width=W)

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, RAW_COLOR, RAW_DEPTH
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
-from lerobot_uncgrasp.robot.primitive import CellTimeoutError, CommunicationLost, GraspRefused, RobotReflexError
+from lerobot_uncgrasp.cell.grasp import CellTimeoutError, CommunicationLost, GraspRefused, RobotReflexError
 
 CELL = load_cell()
 
@@ -366,7 +366,7 @@ def test_grasp_success_runs_the_whole_primitive_in_order(robot, stand_ins):
     assert out.phases == ["pre_grasp", "contact", "vacuum_on", "lift", "place", "drop_off", "observe"]
     contact = [a for n, a in stand_ins.log if n == "move_to_pose"][0][0]
     # The cup axis (tool z) points along the approach direction of (alpha, beta).
-    from lerobot_uncgrasp.workspace import approach_from_angles
+    from lerobot_uncgrasp.cell.workspace import approach_from_angles
 
     d = approach_from_angles(np.float64(GOOD["alpha"]), np.float64(GOOD["beta"]))
     np.testing.assert_allclose(contact[:3, 2], d, atol=1e-9)
@@ -423,7 +423,7 @@ def test_another_cup_yaw_is_used_when_the_first_is_out_of_reach(robot, stand_ins
     robot.send_action(GOOD)
     assert robot.last_outcome.success
     contact = [a for n, a in stand_ins.log if n == "move_to_pose"][0][0]
-    from lerobot_uncgrasp.workspace import approach_from_angles
+    from lerobot_uncgrasp.cell.workspace import approach_from_angles
 
     np.testing.assert_allclose(contact[:3, 2], approach_from_angles(np.float64(GOOD["alpha"]), np.float64(GOOD["beta"])), atol=1e-9)
     assert contact[0, 0] <= 0.9  # the cup turned about its own axis

@@ -121,7 +121,7 @@ def test_transparent_objects_give_invalid_or_behind_depth(scene):
 
 
 def test_depth_noise_grows_with_distance():
-    from lerobot_uncgrasp.cell import load_cell
+    from lerobot_uncgrasp.cell.spec import load_cell
     from lerobot_uncgrasp.sim.camera import D415DepthModel, scale_intrinsics
 
     cam = scale_intrinsics(load_cell().camera, 160, 120)
@@ -192,7 +192,7 @@ def test_a_failed_press_shifts_the_object_as_the_real_primitive_does(scene):
     (a greedy policy would otherwise face the same unchanged pile after every failure)."""
     import json
 
-    from lerobot_uncgrasp.cell import cell_dir
+    from lerobot_uncgrasp.cell.spec import cell_dir
 
     robot = json.loads((cell_dir() / "robot.json").read_text())
     assert scene.config.contact_push == pytest.approx(robot["contact_push"])

@@ -14,7 +14,7 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-import lerobot_uncgrasp.sim.env_config  # noqa: F401  (registers the gym ids)
+import lerobot_uncgrasp.envs.configs  # noqa: F401  (registers the gym ids)
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.sim import oracle_action
 

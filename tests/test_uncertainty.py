@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from lerobot_uncgrasp.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
+from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
 
 
 def test_mv_uncertainty_matches_hand_computed_values():

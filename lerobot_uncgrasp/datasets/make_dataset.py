@@ -4,7 +4,7 @@
     uncgrasp-make-dataset --config_path=configs/make_dataset.json --num_scenes=20 --root=/tmp/ds
 
 One episode per scene and one frame per episode, holding the top-down maps (what the policy
-reads), the raw D415 frames (what recomputes them), the heuristic targets (`lerobot_uncgrasp.labels`)
+reads), the raw D415 frames (what recomputes them), the heuristic targets (`lerobot_uncgrasp.datasets.labels`)
 and, as `action`, the grasp at the best-rated cell. The calibration (cell, camera, grid, empty-bin
 heights, label and generator settings) is stored under `meta/`. Scene i is built from
 (seed, i) alone, so a killed run resumes where it stopped (see `datasets.writer`).
@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 from tqdm import tqdm
 
-from lerobot_uncgrasp.cell import CameraSpec, load_cell
+from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
 from lerobot_uncgrasp.constants import (
     ACTION,
     ACTION_NAMES,
@@ -34,9 +34,9 @@ from lerobot_uncgrasp.constants import (
 )
 from lerobot_uncgrasp.datasets.durable import atomic_write, atomic_write_json
 from lerobot_uncgrasp.datasets.writer import SceneDatasetWriter
-from lerobot_uncgrasp.labels import LabelConfig, best_label_grasp, heuristic_labels
+from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
-from lerobot_uncgrasp.workspace import WorkspaceGrid
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 logger = logging.getLogger(__name__)
 

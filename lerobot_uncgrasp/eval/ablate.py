@@ -30,7 +30,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     write_comparison,
 )
 from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS
-from lerobot_uncgrasp.sim.env_config import UncGraspBinEnvConfig
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ import traceback
 import numpy as np
 import torch
 
-from lerobot_uncgrasp.episodes import GraspAttempt
+from lerobot_uncgrasp.datasets.episodes import GraspAttempt
 from lerobot_uncgrasp.online.policies import build_ensemble, make_processors
 
 logger = logging.getLogger(__name__)

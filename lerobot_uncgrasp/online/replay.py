@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_COLOR, OBS_HEIGHT, OBS_MASK, REWARD
-from lerobot_uncgrasp.episodes import GraspAttempt, GraspEpisodeWriter, read_attempts
+from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter, read_attempts
 
 logger = logging.getLogger(__name__)
 

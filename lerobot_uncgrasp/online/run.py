@@ -27,7 +27,7 @@ from lerobot_uncgrasp.online.learner import make_learner_actor
 from lerobot_uncgrasp.online.parameters import make_parameter_buffer_actor
 from lerobot_uncgrasp.online.policies import build_ensemble, make_processors, online_policy_config
 from lerobot_uncgrasp.online.replay import make_replay_actor
-from lerobot_uncgrasp.uncertainty import ucb_delta
+from lerobot_uncgrasp.policy.uncertainty import ucb_delta
 
 logger = logging.getLogger(__name__)
 

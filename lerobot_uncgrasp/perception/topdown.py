@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from lerobot_uncgrasp.cell import CameraSpec
+from lerobot_uncgrasp.cell.spec import CameraSpec
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.workspace import WorkspaceGrid
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 
 @dataclass

@@ -12,8 +12,8 @@ from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTr
 from lerobot.optim import AdamConfig
 
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
-from lerobot_uncgrasp.workspace import WorkspaceGrid
+from lerobot_uncgrasp.policy.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 CRITICS = ("mv", "qr")
 EXPLORATIONS = ("sac", "ucb")
@@ -96,7 +96,7 @@ class UncGraspConfig(PreTrainedConfig):
     trunk_blocks: int = 2  # residual blocks at the coarsest level
     head_hidden: int = 32  # width of the per-pixel (1x1) heads
 
-    # Augmentation of dense batches (lerobot_uncgrasp.augmentation reads these names).
+    # Augmentation of dense batches (lerobot_uncgrasp.policy.augmentation reads these names).
     augmentation: bool = True
     augment_max_rotation: float = 3.141592653589793  # [rad]
     augment_max_translation: float = 8.0  # [cells]

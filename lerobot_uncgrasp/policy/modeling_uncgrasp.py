@@ -30,11 +30,11 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
+from lerobot_uncgrasp.policy.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
 from lerobot_uncgrasp.perception import normals_from_height
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, sanitize_maps
-from lerobot_uncgrasp.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
+from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
 
 DENSE_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK)
 
@@ -216,7 +216,7 @@ class UncGraspPolicy(PreTrainedPolicy):
                 f"({GRASP_PIXEL!r}, {ACTION!r}, {REWARD!r}); got keys {sorted(batch)}"
             )
         if has_dense and not has_transitions and self.config.augmentation and self.training:
-            from lerobot_uncgrasp.augmentation import augment_dense_batch
+            from lerobot_uncgrasp.policy.augmentation import augment_dense_batch
 
             batch = augment_dense_batch(batch, self.config)
         c = self.config

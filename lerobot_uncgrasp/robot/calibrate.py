@@ -28,7 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from lerobot_uncgrasp.cell import CameraSpec, load_cell
+from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
 from lerobot_uncgrasp.robot.settings import CharucoSettings
 
 logger = logging.getLogger(__name__)

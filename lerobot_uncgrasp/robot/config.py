@@ -1,5 +1,5 @@
 """LeRobot `RobotConfig`s of the suction cell: `franka_suction_cell` (real) and `franka_suction_cell_sim` (twin),
-and the `EnvConfig` `uncgrasp_cell` that runs either as the grasp env (`lerobot_uncgrasp.robot.env`).
+(the `EnvConfig` `uncgrasp_cell` that runs either as a grasp env is in `lerobot_uncgrasp.envs.configs`).
 
 Both describe the same cell (`robots/<cell>/cell.json`) and expose the same observation and action
 features, so any command that takes `--robot.type=...` runs on either. LeRobot's
@@ -13,11 +13,9 @@ from dataclasses import dataclass, field
 
 from lerobot.cameras import CameraConfig
 from lerobot.cameras.realsense import RealSenseCameraConfig
-from lerobot.configs import PolicyFeature
-from lerobot.envs.configs import EnvConfig
 from lerobot.robots.config import RobotConfig
 
-from lerobot_uncgrasp.cell import DEFAULT_CELL
+from lerobot_uncgrasp.cell.spec import DEFAULT_CELL
 
 CAMERA_NAME = "d415"
 
@@ -54,7 +52,7 @@ class FrankaSuctionCellConfig(SuctionCellConfig):
 
     def __post_init__(self):
         if not self.cameras:
-            from lerobot_uncgrasp.cell import load_cell
+            from lerobot_uncgrasp.cell.spec import load_cell
             from lerobot_uncgrasp.robot.settings import load_robot_settings
 
             cam = load_robot_settings(load_cell(self.cell).directory, self.settings_file).camera
@@ -93,45 +91,3 @@ class FrankaSuctionCellSimConfig(SuctionCellConfig):
     # Rendered camera resolution; None keeps the D415's (640 x 480). Intrinsics scale with it.
     camera_width: int | None = None
     camera_height: int | None = None
-
-
-@EnvConfig.register_subclass("uncgrasp_cell")
-@dataclass
-class UncGraspCellEnvConfig(EnvConfig):
-    """A cell robot (real or twin) as the grasp env of `lerobot-eval` and the online run:
-    `--env.type=uncgrasp_cell --env.robot.type=franka_suction_cell`. Same features and env
-    processor as the twin's `uncgrasp_bin`; the robot's grid follows map_height x map_width."""
-
-    robot: RobotConfig = field(default_factory=FrankaSuctionCellConfig)
-    task: str | None = "cell"
-    fps: int = 1
-    max_attempts: int = 25
-    map_height: int = 96
-    map_width: int = 128
-    features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(default_factory=dict)
-
-    def __post_init__(self):
-        if not isinstance(self.robot, SuctionCellConfig):
-            raise ValueError(f"env.robot must be a suction-cell robot (franka_suction_cell[_sim]), got {type(self.robot).__name__}")
-        self.robot.grid_height, self.robot.grid_width = self.map_height, self.map_width
-        from lerobot_uncgrasp.sim.env_config import map_env_features
-
-        self.features, self.features_map = map_env_features(self.map_height, self.map_width)
-
-    @property
-    def package_name(self) -> str:
-        return "lerobot_uncgrasp.robot.env"
-
-    @property
-    def gym_id(self) -> str:
-        return f"uncgrasp_cell/{self.robot.type}"
-
-    @property
-    def gym_kwargs(self) -> dict:
-        return {"robot_config": self.robot, "max_attempts": self.max_attempts, "render_mode": "rgb_array"}
-
-    def get_env_processors(self):
-        from lerobot_uncgrasp.sim.env_config import map_env_processors
-
-        return map_env_processors(self.map_height, self.map_width)

@@ -16,24 +16,11 @@ import logging
 import gymnasium as gym
 import numpy as np
 
+from lerobot_uncgrasp.envs.configs import grasp_env_spaces
 from lerobot_uncgrasp.robot.observation import observation_to_maps
-from lerobot_uncgrasp.robot.primitive import GraspRefused
-from lerobot_uncgrasp.sim.env_config import grasp_env_spaces
+from lerobot_uncgrasp.cell.grasp import GraspRefused
 
 logger = logging.getLogger(__name__)
-
-ENV_TYPE = "uncgrasp_cell"
-ENTRY_POINT = "lerobot_uncgrasp.robot.env:CellRobotEnv"
-
-
-def gym_id_for(robot_type: str) -> str:
-    return f"{ENV_TYPE}/{robot_type}"
-
-
-def register_gym_envs() -> None:
-    for robot_type in ("franka_suction_cell", "franka_suction_cell_sim"):
-        if gym_id_for(robot_type) not in gym.registry:
-            gym.register(id=gym_id_for(robot_type), entry_point=ENTRY_POINT, disable_env_checker=True)
 
 
 class CellRobotEnv(gym.Env):
@@ -138,5 +125,3 @@ class CellRobotEnv(gym.Env):
         if self.robot.is_connected:
             self.robot.disconnect()
 
-
-register_gym_envs()

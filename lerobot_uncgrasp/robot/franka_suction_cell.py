@@ -23,13 +23,13 @@ from datetime import timedelta
 
 import numpy as np
 
-from lerobot_uncgrasp.cell import load_cell
+from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.perception import project_to_grid
 from lerobot_uncgrasp.robot.base import SuctionCellRobot
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
 from lerobot_uncgrasp.robot.observation import maps_to_observation
-from lerobot_uncgrasp.robot.primitive import (
+from lerobot_uncgrasp.cell.grasp import (
     CellError,
     CellTimeoutError,
     CommunicationLost,

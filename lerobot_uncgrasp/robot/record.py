@@ -6,7 +6,7 @@
         --repo_id=user/real_grasps --operator_labels=true --push_to_hub=true --sync_every_min=10
 
 One LeRobot episode is one bin, one frame one grasp attempt, written with the crash-safe
-`lerobot_uncgrasp.episodes.GraspEpisodeWriter` (color and height maps, valid mask, optional raw
+`lerobot_uncgrasp.datasets.episodes.GraspEpisodeWriter` (color and height maps, valid mask, optional raw
 color and depth, action, reward, done, the chosen pixel, Q and uncertainty). The cell (camera
 intrinsics, hand-eye calibration, workspace) goes into `meta/uncgrasp_cell.json` of the dataset.
 With `operator_labels`, after every grasp the operator confirms or overrides the automatic success
@@ -45,7 +45,7 @@ import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots w
 from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
 from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
-from lerobot_uncgrasp.robot.primitive import GraspRefused
+from lerobot_uncgrasp.cell.grasp import GraspRefused
 
 logger = logging.getLogger(__name__)
 
@@ -144,7 +144,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
     from lerobot.robots.utils import make_robot_from_config
     from lerobot.utils.constants import HF_LEROBOT_HOME
 
-    from lerobot_uncgrasp.episodes import GraspAttempt, GraspEpisodeWriter
+    from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter
 
     if not cfg.policy_path and policy is None:
         raise ValueError("Give --policy_path (a pretrained_model folder, a run folder or a Hub repo id)")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_uncgrasp.cell import cell_dir
+from lerobot_uncgrasp.cell.spec import cell_dir
 
 DEFAULT_SETTINGS_FILE = "robot.json"
 

@@ -5,7 +5,7 @@ Public API:
   render_empty_bin(), empty_bin_maps(), execute_grasp(action) -> GraspOutcome, object_states().
 - `oracle_action(scene)`: the ground-truth grasp.
 - `UncGraspBinEnv`: the gymnasium env; gym ids `uncgrasp_bin/{regular,hard,mixed}` are registered
-  by importing `lerobot_uncgrasp.sim.env_config` (LeRobot's EnvConfig "uncgrasp_bin").
+  by importing `lerobot_uncgrasp.envs.configs` (LeRobot's EnvConfig "uncgrasp_bin").
 """
 
 import os

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lerobot_uncgrasp.cell import CameraSpec
+from lerobot_uncgrasp.cell.spec import CameraSpec
 from lerobot_uncgrasp.sim.models.objects import OPAQUE_VISUAL_GROUP, TRANSPARENT_VISUAL_GROUP
 
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -11,11 +11,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from lerobot_uncgrasp.cell import load_cell
-from lerobot_uncgrasp.sim.env_config import grasp_env_spaces
+from lerobot_uncgrasp.cell.spec import load_cell
+from lerobot_uncgrasp.envs.configs import BIN_TASKS, grasp_env_spaces
 from lerobot_uncgrasp.sim.scene import BinScene, SceneConfig
-
-TASKS = ("regular", "hard", "mixed")
 
 
 class UncGraspBinEnv(gym.Env):
@@ -42,8 +40,8 @@ class UncGraspBinEnv(gym.Env):
         cell: str | None = None,
         fps: int = 1,
     ):
-        if task not in TASKS:
-            raise ValueError(f"Unknown task {task!r}; choose one of {TASKS}")
+        if task not in BIN_TASKS:
+            raise ValueError(f"Unknown task {task!r}; choose one of {BIN_TASKS}")
         if max_attempts < 1:
             raise ValueError(f"max_attempts must be at least 1, got {max_attempts}")
         if render_mode not in (None, "rgb_array"):

@@ -8,7 +8,7 @@ import numpy as np
 from robosuite.models.arenas import Arena
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
 
-from lerobot_uncgrasp.cell import CameraSpec, CellSpec, cell_dir
+from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec, cell_dir
 from lerobot_uncgrasp.sim.frames import BaseFrame
 
 BIN_ARENA_XML = cell_dir() / "assets" / "bin_arena.xml"

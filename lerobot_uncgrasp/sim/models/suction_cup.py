@@ -6,7 +6,7 @@ from robosuite.models.grippers import GRIPPER_MAPPING
 from robosuite.models.grippers.gripper_model import GripperModel
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
 
-from lerobot_uncgrasp.cell import cell_dir
+from lerobot_uncgrasp.cell.spec import cell_dir
 
 SUCTION_CUP_XML = cell_dir() / "assets" / "suction_cup.xml"
 ADAPTER_TOP = 0.07  # flange -> top of the bellows (adapter + shaft), metres

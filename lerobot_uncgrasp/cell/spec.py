@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_uncgrasp.resources import data_dir
-from lerobot_uncgrasp.workspace import WorkspaceGrid
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 ROBOTS_DIR = data_dir("robots")
 DEFAULT_CELL = "franka_suction_cell"

@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lerobot_uncgrasp.workspace import approach_from_angles
+from lerobot_uncgrasp.cell.workspace import approach_from_angles
 
 INPUT_CHANNELS = 8  # color 3, normals 3, height 1, mask 1
 ACTION_FEATURES = 5  # alpha, beta (scaled by max_tilt), approach direction (3)

@@ -3,7 +3,7 @@
 Shared by the real cell and its twin, so a pose the twin refuses the robot refuses too. A grasp
 is one call: approach along the cup's direction, press, suck, lift, transport to the place pose,
 read the vacuum, release. Poses are poses of the cup tip in the robot base frame; the cup's axis
-(tool z) points along the approach direction `lerobot_uncgrasp.workspace.approach_from_angles`.
+(tool z) points along the approach direction `lerobot_uncgrasp.cell.workspace.approach_from_angles`.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from lerobot_uncgrasp.cell import CellSpec
+from lerobot_uncgrasp.cell.spec import CellSpec
 from lerobot_uncgrasp.constants import ACTION, ACTION_NAMES
-from lerobot_uncgrasp.workspace import approach_from_angles, tilt_of
+from lerobot_uncgrasp.cell.workspace import approach_from_angles, tilt_of
 
 # Tool orientation for a straight-down approach: x along base x, z (the cup axis) pointing down.
 R_DOWN = np.diag([1.0, -1.0, -1.0])

@@ -4,7 +4,7 @@ One random rotation about the vertical axis and one translation on the grid per 
 to every top-down map *and* to the target approach directions, so that the supervision stays
 physically consistent (a rotated box top still asks for a grasp along its rotated normal).
 
-Conventions (see `lerobot_uncgrasp.workspace`): columns run along +x, rows along -y, so a
+Conventions (see `lerobot_uncgrasp.cell.workspace`): columns run along +x, rows along -y, so a
 positive angle turns the scene counter-clockwise seen from above (+x goes to +y), and a positive
 translation moves it towards +x (columns) and +y (rows decreasing).
 """
@@ -25,7 +25,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.workspace import angles_from_normals, approach_from_angles
+from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 
 # Defaults used when the policy config lacks a field (the paper gives no magnitudes).
 DEFAULT_MAX_ROTATION = math.pi  # [rad]: the bin has no preferred yaw for a suction cup

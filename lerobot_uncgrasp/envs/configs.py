@@ -1,4 +1,5 @@
-"""LeRobot `EnvConfig` "uncgrasp_bin" (tasks regular / hard / mixed) and its env processor.
+"""The LeRobot `EnvConfig`s of uncgrasp and their env processor: "uncgrasp_bin" (the twin; tasks
+regular / hard / mixed) and "uncgrasp_cell" (any cell robot, real or twin, as a grasp env).
 
 `lerobot-eval --env.type=uncgrasp_bin --env.task=hard --policy.path=<checkpoint>` builds the gym
 env `uncgrasp_bin/<task>` (registered on import of this module) and runs the env processor
@@ -14,24 +15,37 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
+from lerobot.robots.config import RobotConfig
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.pipeline import ObservationProcessorStep, ProcessorStepRegistry
 from lerobot.utils.constants import OBS_ENV_STATE
 
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.perception import TopDownMaps
+from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, SuctionCellConfig
 
-ENV_TYPE = "uncgrasp_bin"
-TASKS = ("regular", "hard", "mixed")
-ENTRY_POINT = "lerobot_uncgrasp.sim.env:UncGraspBinEnv"
+BIN_ENV_TYPE = "uncgrasp_bin"
+BIN_TASKS = ("regular", "hard", "mixed")  # the twin's object sets
+CELL_ENV_TYPE = "uncgrasp_cell"
+CELL_ROBOT_TYPES = ("franka_suction_cell", "franka_suction_cell_sim")
+# Entry points by name: registering the gym ids imports neither the simulator nor the robot drivers.
+BIN_ENTRY_POINT = "lerobot_uncgrasp.sim.env:UncGraspBinEnv"
+CELL_ENTRY_POINT = "lerobot_uncgrasp.robot.env:CellRobotEnv"
+
+
+def cell_gym_id(robot_type: str) -> str:
+    return f"{CELL_ENV_TYPE}/{robot_type}"
 
 
 def register_gym_envs() -> None:
-    """Register `uncgrasp_bin/{regular,hard,mixed}` with gymnasium (idempotent)."""
-    for task in TASKS:
-        env_id = f"{ENV_TYPE}/{task}"
+    """Register `uncgrasp_bin/{regular,hard,mixed}` and `uncgrasp_cell/<robot type>` with gymnasium (idempotent)."""
+    for task in BIN_TASKS:
+        env_id = f"{BIN_ENV_TYPE}/{task}"
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task}, disable_env_checker=True)
+            gym.register(id=env_id, entry_point=BIN_ENTRY_POINT, kwargs={"task": task}, disable_env_checker=True)
+    for robot_type in CELL_ROBOT_TYPES:
+        if cell_gym_id(robot_type) not in gym.registry:
+            gym.register(id=cell_gym_id(robot_type), entry_point=CELL_ENTRY_POINT, disable_env_checker=True)
 
 
 @ProcessorStepRegistry.register(name="uncgrasp_env_state_to_maps")
@@ -109,7 +123,7 @@ def map_env_processors(height: int, width: int):
     )
 
 
-@EnvConfig.register_subclass(ENV_TYPE)
+@EnvConfig.register_subclass(BIN_ENV_TYPE)
 @dataclass
 class UncGraspBinEnvConfig(EnvConfig):
     """The simulated suction cell. One env step is one grasp attempt (fps only paces videos).
@@ -132,8 +146,8 @@ class UncGraspBinEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.task not in TASKS:
-            raise ValueError(f"env.task must be one of {TASKS}, got {self.task!r}")
+        if self.task not in BIN_TASKS:
+            raise ValueError(f"env.task must be one of {BIN_TASKS}, got {self.task!r}")
         if self.mode not in ("floating", "arm"):
             raise ValueError(f"env.mode must be 'floating' or 'arm', got {self.mode!r}")
         if self.max_num_objects is not None and self.max_num_objects < self.num_objects:
@@ -142,11 +156,11 @@ class UncGraspBinEnvConfig(EnvConfig):
 
     @property
     def package_name(self) -> str:
-        return "lerobot_uncgrasp.sim.env_config"
+        return "lerobot_uncgrasp.envs.configs"
 
     @property
     def gym_id(self) -> str:
-        return f"{ENV_TYPE}/{self.task}"
+        return f"{BIN_ENV_TYPE}/{self.task}"
 
     @property
     def gym_kwargs(self) -> dict:
@@ -157,6 +171,44 @@ class UncGraspBinEnvConfig(EnvConfig):
             "camera_width": self.camera_width, "camera_height": self.camera_height,
             "cell": self.cell, "fps": self.fps, "render_mode": "rgb_array",
         }
+
+    def get_env_processors(self):
+        return map_env_processors(self.map_height, self.map_width)
+
+
+@EnvConfig.register_subclass(CELL_ENV_TYPE)
+@dataclass
+class UncGraspCellEnvConfig(EnvConfig):
+    """A cell robot (real or twin) as the grasp env of `lerobot-eval` and the online run:
+    `--env.type=uncgrasp_cell --env.robot.type=franka_suction_cell`. Same features and env
+    processor as the twin's `uncgrasp_bin`; the robot's grid follows map_height x map_width."""
+
+    robot: RobotConfig = field(default_factory=FrankaSuctionCellConfig)
+    task: str | None = "cell"
+    fps: int = 1
+    max_attempts: int = 25
+    map_height: int = 96
+    map_width: int = 128
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.robot, SuctionCellConfig):
+            raise ValueError(f"env.robot must be a suction-cell robot (franka_suction_cell[_sim]), got {type(self.robot).__name__}")
+        self.robot.grid_height, self.robot.grid_width = self.map_height, self.map_width
+        self.features, self.features_map = map_env_features(self.map_height, self.map_width)
+
+    @property
+    def package_name(self) -> str:
+        return "lerobot_uncgrasp.envs.configs"
+
+    @property
+    def gym_id(self) -> str:
+        return cell_gym_id(self.robot.type)
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {"robot_config": self.robot, "max_attempts": self.max_attempts, "render_mode": "rgb_array"}
 
     def get_env_processors(self):
         return map_env_processors(self.map_height, self.map_width)

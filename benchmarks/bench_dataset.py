@@ -22,6 +22,8 @@ import numpy as np
 import torch
 
 from lerobot_uncgrasp.cell.spec import CameraSpec
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
+from lerobot_uncgrasp.datasets.labels import heuristic_labels
 from lerobot_uncgrasp.datasets.make_dataset import (
     MakeDatasetConfig,
     empty_bin_background,
@@ -31,9 +33,7 @@ from lerobot_uncgrasp.datasets.make_dataset import (
     scene_num_objects,
     scene_seed,
 )
-from lerobot_uncgrasp.datasets.labels import heuristic_labels
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 
 def baseline_project_to_grid(color: np.ndarray, depth: np.ndarray, camera: CameraSpec, grid: WorkspaceGrid) -> TopDownMaps:

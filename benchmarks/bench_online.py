@@ -24,10 +24,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 def run(tmp: Path, name: str, strategy: str, grasps: int, map_shape, ray_address=None, learner_resources=None,
         actor_resources=None) -> dict:
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     H, W = map_shape
     cfg = OnlineConfig(

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_uncgrasp.eval.metrics import aggregate
-from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS, evaluate, run_episodes
 from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+from lerobot_uncgrasp.eval.metrics import aggregate
+from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS, evaluate, run_episodes
 
 
 class LabelGrasper:

@@ -21,6 +21,7 @@ from pathlib import Path
 from lerobot.configs import parser
 
 from lerobot_uncgrasp.cli import run_command
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import (
     cached_curve,
     cached_evaluate,
@@ -29,7 +30,6 @@ from lerobot_uncgrasp.eval.pipeline import (
     train_offline,
     write_comparison,
 )
-from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
 

@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from lerobot_uncgrasp.policy.augmentation import augment_dense_batch, color_jitter, rotate_tilt_angles
+from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 from lerobot_uncgrasp.constants import (
     GRASP_PIXEL,
     OBS_COLOR,
@@ -15,7 +15,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception import normals_from_height
-from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
+from lerobot_uncgrasp.policy.augmentation import augment_dense_batch, color_jitter, rotate_tilt_angles
 
 H = W = 16
 

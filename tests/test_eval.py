@@ -51,8 +51,8 @@ def tiny_checkpoint(tmp_path_factory):
 
 
 def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkpoint):
-    from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
     from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.eval.run import evaluate, evaluate_curve
 
     env = UncGraspBinEnvConfig(**TINY_ENV)
     results = {}

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles
 from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels, heuristic_targets
 from lerobot_uncgrasp.perception import TopDownMaps
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles
 
 GRID = WorkspaceGrid(height=48, width=64)  # 6.25 mm cells: the 30 mm cup covers a disc of radius 2.4 cells
 

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import (
     ACTION,
     OBS_COLOR,
@@ -27,6 +28,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
+from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
 from lerobot_uncgrasp.datasets.make_dataset import (
     CELL_METADATA,
     EMPTY_BIN_HEIGHT,
@@ -39,9 +41,7 @@ from lerobot_uncgrasp.datasets.make_dataset import (
     read_camera_depth,
     render_pretrain_card,
 )
-from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
 from lerobot_uncgrasp.perception import project_to_grid
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 REPO = Path(__file__).resolve().parents[1]
 

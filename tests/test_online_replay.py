@@ -83,9 +83,9 @@ def test_parameter_buffer_versions_and_complete_snapshots():
 
 
 def test_online_config_rejects_contradictions(tmp_path):
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     good = dict(policy=UncGraspConfig(), env=UncGraspBinEnvConfig(task="hard"), output_dir=tmp_path)
     OnlineConfig(**good).validate()

@@ -35,11 +35,11 @@ def _wait_for(path, timeout, proc=None):
 def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     import ray
 
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import RAY_NAMESPACE, run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
     from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
-    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
@@ -140,10 +140,10 @@ def test_a_grasp_that_raises_is_a_failed_attempt_that_ends_the_bin():
 
 def test_two_actors_feed_one_replay(tmp_path):
     """Several cells (here two twins) act for the same learners: one replay, disjoint bins."""
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,

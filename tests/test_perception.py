@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
-from lerobot_uncgrasp.perception import TopDownMaps, depth_to_points, normals_from_height, project_to_grid
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
+from lerobot_uncgrasp.perception import TopDownMaps, depth_to_points, normals_from_height, project_to_grid
 
 GRID = WorkspaceGrid(height=24, width=32)  # 12.5 mm cells over the real bin
 

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from lerobot_uncgrasp.cell.spec import cell_dir
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import (
     ACTION,
     GRASP_PIXEL,
@@ -22,7 +23,6 @@ from lerobot_uncgrasp.constants import (
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
 from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb_delta
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 H, W = 24, 32  # square cells on the default 0.40 x 0.30 m workspace
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)

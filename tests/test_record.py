@@ -12,9 +12,9 @@ import pytest
 from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 
 from lerobot_uncgrasp.cell.spec import load_cell
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
 from lerobot_uncgrasp.robot.record import RecordGraspsConfig, main, operator_label, record_grasps
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 H, W = 24, 32
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)

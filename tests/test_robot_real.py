@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from lerobot_uncgrasp.cell.grasp import CellTimeoutError, CommunicationLost, GraspRefused, RobotReflexError
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, RAW_COLOR, RAW_DEPTH
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
-from lerobot_uncgrasp.cell.grasp import CellTimeoutError, CommunicationLost, GraspRefused, RobotReflexError
 
 CELL = load_cell()
 

@@ -13,11 +13,11 @@ from lerobot.robots.utils import make_robot_from_config
 from lerobot.utils.errors import DeviceNotConnectedError
 from test_robot_real import make_panda_py, make_pyrealsense2
 
+from lerobot_uncgrasp.cell.grasp import GraspRefused
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.constants import ACTION_NAMES, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
 from lerobot_uncgrasp.robot.observation import observation_to_policy_batch
-from lerobot_uncgrasp.cell.grasp import GraspRefused
 
 H, W = 24, 32
 

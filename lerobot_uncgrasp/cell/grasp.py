@@ -16,8 +16,8 @@ import numpy as np
 import torch
 
 from lerobot_uncgrasp.cell.spec import CellSpec
-from lerobot_uncgrasp.constants import ACTION, ACTION_NAMES
 from lerobot_uncgrasp.cell.workspace import approach_from_angles, tilt_of
+from lerobot_uncgrasp.constants import ACTION, ACTION_NAMES
 
 # Tool orientation for a straight-down approach: x along base x, z (the cup axis) pointing down.
 R_DOWN = np.diag([1.0, -1.0, -1.0])

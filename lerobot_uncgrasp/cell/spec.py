@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_uncgrasp.resources import data_dir
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
+from lerobot_uncgrasp.resources import data_dir
 
 ROBOTS_DIR = data_dir("robots")
 DEFAULT_CELL = "franka_suction_cell"

@@ -14,8 +14,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, angles_from_normals
+from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
 
 
 @dataclass

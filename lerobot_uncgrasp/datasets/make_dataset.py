@@ -20,6 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import (
     ACTION,
     ACTION_NAMES,
@@ -33,10 +34,9 @@ from lerobot_uncgrasp.constants import (
     TARGET_Q,
 )
 from lerobot_uncgrasp.datasets.durable import atomic_write, atomic_write_json
-from lerobot_uncgrasp.datasets.writer import SceneDatasetWriter
 from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels
+from lerobot_uncgrasp.datasets.writer import SceneDatasetWriter
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 logger = logging.getLogger(__name__)
 

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.robots.config import RobotConfig
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.pipeline import ObservationProcessorStep, ProcessorStepRegistry
+from lerobot.robots.config import RobotConfig
 from lerobot.utils.constants import OBS_ENV_STATE
 
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK

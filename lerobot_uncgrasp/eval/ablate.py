@@ -20,6 +20,7 @@ from pathlib import Path
 from lerobot.configs import parser
 
 from lerobot_uncgrasp.cli import run_command
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import (
     cached_curve,
     cached_evaluate,
@@ -30,7 +31,6 @@ from lerobot_uncgrasp.eval.pipeline import (
     write_comparison,
 )
 from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS
-from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
 logger = logging.getLogger(__name__)
 

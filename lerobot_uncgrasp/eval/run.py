@@ -27,10 +27,10 @@ from lerobot.envs.configs import EnvConfig
 from tqdm import tqdm
 
 from lerobot_uncgrasp.cli import policy_config_from_path, run_command
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
 from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure
 from lerobot_uncgrasp.registry import register_all
-from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 
 register_all()
 

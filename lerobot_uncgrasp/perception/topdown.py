@@ -8,8 +8,8 @@ import numpy as np
 import torch
 
 from lerobot_uncgrasp.cell.spec import CameraSpec
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
+from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
 
 
 @dataclass

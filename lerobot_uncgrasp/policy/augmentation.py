@@ -16,6 +16,7 @@ import math
 import torch
 import torch.nn.functional as F
 
+from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 from lerobot_uncgrasp.constants import (
     GRASP_PIXEL,
     OBS_COLOR,
@@ -25,7 +26,6 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 
 # Defaults used when the policy config lacks a field (the paper gives no magnitudes).
 DEFAULT_MAX_ROTATION = math.pi  # [rad]: the bin has no preferred yaw for a suction cup

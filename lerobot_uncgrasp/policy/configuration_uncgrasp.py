@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
 from lerobot.optim import AdamConfig
 
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.policy.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 
 CRITICS = ("mv", "qr")
 EXPLORATIONS = ("sac", "ucb")

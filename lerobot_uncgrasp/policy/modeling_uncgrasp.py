@@ -30,9 +30,9 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
-from lerobot_uncgrasp.policy.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
 from lerobot_uncgrasp.perception import normals_from_height
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+from lerobot_uncgrasp.policy.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, sanitize_maps
 from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
 

@@ -7,10 +7,10 @@ import logging
 from lerobot.robots.robot import Robot
 from lerobot.utils.errors import DeviceNotConnectedError
 
+from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspOutcome, GraspRefused, check_grasp
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.robot.config import SuctionCellConfig
 from lerobot_uncgrasp.robot.observation import cell_action_features, cell_observation_features
-from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspOutcome, GraspRefused, check_grasp
 
 logger = logging.getLogger(__name__)
 

@@ -16,9 +16,9 @@ import logging
 import gymnasium as gym
 import numpy as np
 
+from lerobot_uncgrasp.cell.grasp import GraspRefused
 from lerobot_uncgrasp.envs.configs import grasp_env_spaces
 from lerobot_uncgrasp.robot.observation import observation_to_maps
-from lerobot_uncgrasp.cell.grasp import GraspRefused
 
 logger = logging.getLogger(__name__)
 

@@ -23,12 +23,6 @@ from datetime import timedelta
 
 import numpy as np
 
-from lerobot_uncgrasp.cell.spec import load_cell
-from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.perception import project_to_grid
-from lerobot_uncgrasp.robot.base import SuctionCellRobot
-from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
-from lerobot_uncgrasp.robot.observation import maps_to_observation
 from lerobot_uncgrasp.cell.grasp import (
     CellError,
     CellTimeoutError,
@@ -40,6 +34,12 @@ from lerobot_uncgrasp.cell.grasp import (
     RobotReflexError,
     plan_grasp,
 )
+from lerobot_uncgrasp.cell.spec import load_cell
+from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.perception import project_to_grid
+from lerobot_uncgrasp.robot.base import SuctionCellRobot
+from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
+from lerobot_uncgrasp.robot.observation import maps_to_observation
 from lerobot_uncgrasp.robot.realsense import AlignedRealSense
 from lerobot_uncgrasp.robot.settings import load_robot_settings
 

@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
+from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspOutcome, GraspRefused
 from lerobot_uncgrasp.robot.base import SuctionCellRobot
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellSimConfig
 from lerobot_uncgrasp.robot.observation import maps_to_observation
-from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspOutcome, GraspRefused
 
 logger = logging.getLogger(__name__)
 

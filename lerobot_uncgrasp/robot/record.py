@@ -42,10 +42,10 @@ from lerobot.robots.config import RobotConfig
 from tqdm import tqdm
 
 import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots with draccus)
+from lerobot_uncgrasp.cell.grasp import GraspRefused
 from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
 from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
-from lerobot_uncgrasp.cell.grasp import GraspRefused
 
 logger = logging.getLogger(__name__)
 

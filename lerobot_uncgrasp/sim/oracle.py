@@ -13,8 +13,8 @@ import math
 import mujoco
 import numpy as np
 
-from lerobot_uncgrasp.sim.suction import COLLISION_GROUP
 from lerobot_uncgrasp.cell.workspace import angles_from_normals
+from lerobot_uncgrasp.sim.suction import COLLISION_GROUP
 
 
 def _face_candidates(model, data, geom: int) -> list[tuple[np.ndarray, np.ndarray]]:

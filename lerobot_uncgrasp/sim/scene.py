@@ -21,6 +21,7 @@ import mujoco  # the package __init__ has set MUJOCO_GL=egl before this import
 import numpy as np
 
 from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec, load_cell
+from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles, tilt_of
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
 from lerobot_uncgrasp.sim.camera import (
     ALL_VISUAL_GROUPS,
@@ -32,7 +33,6 @@ from lerobot_uncgrasp.sim.camera import (
 from lerobot_uncgrasp.sim.frames import BaseFrame
 from lerobot_uncgrasp.sim.models.objects import TRANSPARENT_VISUAL_GROUP, ObjectSpec, sample_object_specs
 from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams, evaluate_seal
-from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles, tilt_of
 
 MODES = ("floating", "arm")
 

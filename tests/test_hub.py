@@ -29,6 +29,7 @@ from lerobot_uncgrasp.hub import (
     stage_dataset,
 )
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
+from lerobot_uncgrasp.hub.limits import HubLimits, HubUnavailable, set_hub_limits
 from lerobot_uncgrasp.hub.sync import folder_fingerprint
 
 
@@ -152,6 +153,15 @@ def no_backoff_sleep(monkeypatch):
     fake_time = types.SimpleNamespace(**{k: getattr(real_time, k) for k in dir(real_time) if not k.startswith("_")})
     fake_time.sleep = lambda s: None
     monkeypatch.setattr(hf_http, "time", fake_time)
+
+
+@pytest.fixture(autouse=True)
+def one_try_per_push():
+    """The sync tests count HfApi's own retries and the sync's; our bounded call's retries are tested
+    on their own below, so here each push is one try (with a deadline)."""
+    previous = set_hub_limits(HubLimits(connect_s=5, read_s=10, deadline_s=60, retries=0, backoff_s=0))
+    yield
+    set_hub_limits(previous)
 
 
 @pytest.fixture
@@ -343,3 +353,159 @@ def test_cli_stages_and_pushes_against_the_stand_in_hub(hub, checkpoint, dataset
     assert "meta/info.json" in hub.repos[("dataset", "user/grasps")]
     assert main(["pull-checkpoint", str(tmp_path / "out")]) == 0
     assert capsys.readouterr().out.strip().endswith(str(tmp_path / "out"))
+
+
+# ----------------------------------------------------------------------------- bounded Hub calls
+class SilentServer:
+    """Accepts TCP connections on 127.0.0.1 and never sends a byte: a Hub that hangs."""
+
+    def __init__(self):
+        import socket
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(64)
+        self.held = []
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._accept, daemon=True)
+        self.thread.start()
+
+    def _accept(self):
+        self.sock.settimeout(0.1)
+        while not self._stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+                self.held.append(conn)  # held open, never answered
+            except OSError:
+                continue
+
+    @property
+    def endpoint(self) -> str:
+        return f"http://127.0.0.1:{self.sock.getsockname()[1]}"
+
+    def close(self):
+        self._stop.set()
+        self.thread.join(2)
+        for c in self.held:
+            c.close()
+        self.sock.close()
+
+
+@pytest.fixture
+def silent(monkeypatch):
+    import huggingface_hub.constants as hf_constants
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    server = SilentServer()
+    previous = set_hub_limits(HubLimits(connect_s=0.3, read_s=0.3, deadline_s=2.0, retries=1, backoff_s=0.05))
+    yield server
+    set_hub_limits(previous)
+    server.close()
+
+
+def finishes(fn, limit_s: float = 30.0):
+    """Run fn in a thread; the error it raised. A hang guard, not a timing assertion: a call that
+    does not return within `limit_s` (10x its deadline) fails the test instead of hanging the suite."""
+    box = {}
+
+    def run():
+        try:
+            fn()
+        except BaseException as e:
+            box["error"] = e
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(limit_s)
+    assert not t.is_alive(), "the Hub call hung"
+    return box.get("error")
+
+
+@pytest.mark.parametrize("operation", ["push-checkpoint", "push-dataset", "pull-checkpoint", "pull-dataset"])
+def test_a_hub_that_accepts_and_never_answers_gives_up_with_the_endpoint_named(silent, checkpoint, dataset_root, tmp_path, operation):
+    from huggingface_hub import HfApi
+
+    api = HfApi(endpoint=silent.endpoint, token="hf_x")
+    calls = {
+        "push-checkpoint": lambda: push_checkpoint(checkpoint, "user/p", tmp_path / "s", api=api),
+        "push-dataset": lambda: push_dataset(dataset_root, "user/d", tmp_path / "s", api=api),
+        "pull-checkpoint": lambda: pull_checkpoint("user/p", api=api),
+        "pull-dataset": lambda: pull_dataset("user/d", api=api),
+    }
+    error = finishes(calls[operation])
+    assert isinstance(error, HubUnavailable), repr(error)
+    message = str(error)
+    assert silent.endpoint in message and "local data is untouched" in message and "\n" not in message
+    assert silent.held  # it did connect: the bound is the read timeout / deadline, not a refused connection
+
+
+def test_a_refused_connection_is_retried_then_reported_in_one_line(monkeypatch, checkpoint, tmp_path):
+    import socket
+
+    import huggingface_hub.constants as hf_constants
+    from huggingface_hub import HfApi
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens on it
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    previous = set_hub_limits(HubLimits(connect_s=0.5, read_s=0.5, deadline_s=10, retries=2, backoff_s=0.01))
+    try:
+        error = finishes(lambda: push_checkpoint(checkpoint, "user/p", tmp_path / "s", api=HfApi(endpoint=f"http://127.0.0.1:{port}")))
+    finally:
+        set_hub_limits(previous)
+    assert isinstance(error, HubUnavailable) and f"127.0.0.1:{port}" in str(error)
+    assert "after 3 tries" in str(error) and "Connection refused" in str(error) and "\n" not in str(error)
+
+
+def test_an_outage_longer_than_hfapi_retries_is_bridged_by_the_bounded_retry(hub, api, checkpoint, tmp_path):
+    hub.drop_commits = 6  # HfApi gives up after its 5 retries; one more try of ours gets through
+    previous = set_hub_limits(HubLimits(connect_s=5, read_s=10, deadline_s=60, retries=1, backoff_s=0))
+    try:
+        push_checkpoint(checkpoint, "user/policy", tmp_path / "stage", api=api)
+    finally:
+        set_hub_limits(previous)
+    assert hub.commits == 1 and hub.repos[("model", "user/policy")] == tree(tmp_path / "stage")
+
+
+def test_offline_mode_is_named_not_retried(checkpoint, tmp_path, monkeypatch):
+    import huggingface_hub.constants as hf_constants
+    from huggingface_hub import HfApi
+
+    monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", True)
+    with pytest.raises(HubUnavailable, match="HF_HUB_OFFLINE"):
+        push_checkpoint(checkpoint, "user/p", tmp_path / "s", api=HfApi(endpoint="http://127.0.0.1:9"))
+
+
+def test_cli_reports_a_silent_hub_and_a_corrupt_checkpoint_in_one_line_with_exit_1(silent, checkpoint, tmp_path, capsys):
+    from lerobot_uncgrasp.hub.cli import main
+
+    assert finishes(lambda: pytest.fail("unreachable") if main(["--endpoint", silent.endpoint, "pull-checkpoint", "user/p"]) != 1 else None) is None
+    err = capsys.readouterr().err
+    assert err.startswith("uncgrasp-hub pull-checkpoint: error:") and silent.endpoint in err and "Traceback" not in err
+    model = find_pretrained_model(checkpoint) / "model.safetensors"
+    model.write_bytes(model.read_bytes()[:-7])  # truncated
+    assert main(["stage-checkpoint", str(checkpoint), "user/p", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert str(model) in err and "truncated or corrupt" in err and not (tmp_path / "out").exists()
+
+
+def test_staging_refuses_nan_weights_and_broken_json_naming_the_file(checkpoint, tmp_path):
+    from lerobot_uncgrasp.hub.verify import CheckpointError
+
+    src = find_pretrained_model(checkpoint)
+    save_file({"actor.weight": torch.tensor([[1.0, float("nan")]])}, str(src / "model.safetensors"))
+    with pytest.raises(CheckpointError, match=r"model\.safetensors: tensor 'actor.weight' holds 1 NaN"):
+        stage_checkpoint(checkpoint, tmp_path / "out", "user/p")
+    save_file({"actor.weight": torch.ones(2, 2)}, str(src / "model.safetensors"))
+    (src / "policy_preprocessor.json").write_text('{"name": "policy_preprocessor", "steps": [')
+    with pytest.raises(CheckpointError, match=r"policy_preprocessor\.json: not valid JSON"):
+        stage_checkpoint(checkpoint, tmp_path / "out", "user/p")
+
+
+def test_a_missing_local_checkpoint_is_reported_as_a_missing_folder(tmp_path):
+    missing = tmp_path / "outputs" / "train" / "run" / "checkpoints" / "last" / "pretrained_model"
+    with pytest.raises(FileNotFoundError, match="no such folder"):
+        pull_checkpoint(str(missing))
+    with pytest.raises(FileNotFoundError, match="no such folder"):
+        pull_checkpoint("./run_that_was_never_trained")

@@ -13,12 +13,15 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+from lerobot_uncgrasp.hub.limits import HubUnavailable
 from lerobot_uncgrasp.hub.sync import HubSync, SyncJob
 from lerobot_uncgrasp.hub.transfer import (
+    HubLayoutError,
     pull_checkpoint,
     pull_dataset,
     push_checkpoint,
@@ -26,6 +29,7 @@ from lerobot_uncgrasp.hub.transfer import (
     stage_checkpoint,
     stage_dataset,
 )
+from lerobot_uncgrasp.hub.verify import CheckpointError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -67,8 +71,18 @@ def _metrics(path: Path | None) -> dict | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """0 on success; 1 with a one-line message (no traceback) when the Hub cannot be reached in time,
+    a folder is not a checkpoint or dataset, or a checkpoint file is corrupt."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (HubUnavailable, HubLayoutError, CheckpointError, FileNotFoundError) as e:
+        print(f"uncgrasp-hub {args.command}: error: {e}", file=sys.stderr)
+        return 1
+
+
+def _run(args) -> int:
     from huggingface_hub import HfApi
 
     api = HfApi(endpoint=args.endpoint)

@@ -20,6 +20,8 @@ import threading
 from pathlib import Path
 
 from lerobot_uncgrasp.hub.cards import render_dataset_card, render_model_card
+from lerobot_uncgrasp.hub.limits import bounded_hub_call, endpoint_of
+from lerobot_uncgrasp.hub.verify import check_local_path, verify_pretrained_model
 
 logger = logging.getLogger(__name__)
 
@@ -51,8 +53,10 @@ def check_dataset_root(root: str | Path) -> Path:
 
 
 def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, metrics: dict | None = None) -> Path:
-    """Write the model repo's exact content into `out_dir` (replaced) and return it."""
-    src = find_pretrained_model(checkpoint)
+    """Write the model repo's exact content into `out_dir` (replaced) and return it. The checkpoint is
+    verified first (every JSON parses, every safetensors file loads, all weights finite): a
+    truncated or corrupt model is never staged for publishing (`CheckpointError` names the file)."""
+    src = verify_pretrained_model(find_pretrained_model(checkpoint))
     out = Path(out_dir)
     if out.exists():
         shutil.rmtree(out)
@@ -107,18 +111,23 @@ def _api(api=None, endpoint: str | None = None, token: str | None = None):
 def upload_staged(
     staged: Path, repo_id: str, repo_type: str, api=None, private: bool = False, message: str | None = None, tag: str | None = None
 ) -> str:
-    """Create the repo if needed and upload a staged folder in one commit; returns the commit URL."""
+    """Create the repo if needed and upload a staged folder in one commit; returns the commit URL.
+    Bounded in time (`hub.limits`): `HubUnavailable` names the endpoint when the Hub does not answer."""
     api = _api(api)
-    api.create_repo(repo_id=repo_id, repo_type=repo_type, private=private, exist_ok=True)
-    info = api.upload_folder(
-        repo_id=repo_id,
-        repo_type=repo_type,
-        folder_path=str(staged),
-        commit_message=message or f"uncgrasp: upload {repo_type} from {staged.name}",
-    )
-    if tag is not None:
-        api.create_tag(repo_id=repo_id, repo_type=repo_type, tag=tag, exist_ok=True)
-    return getattr(info, "commit_url", str(info))
+
+    def upload() -> str:
+        api.create_repo(repo_id=repo_id, repo_type=repo_type, private=private, exist_ok=True)
+        info = api.upload_folder(
+            repo_id=repo_id,
+            repo_type=repo_type,
+            folder_path=str(staged),
+            commit_message=message or f"uncgrasp: upload {repo_type} from {staged.name}",
+        )
+        if tag is not None:
+            api.create_tag(repo_id=repo_id, repo_type=repo_type, tag=tag, exist_ok=True)
+        return getattr(info, "commit_url", str(info))
+
+    return bounded_hub_call(upload, f"push of {repo_type} {repo_id}", endpoint_of(api))
 
 
 def push_checkpoint(
@@ -137,12 +146,21 @@ def push_dataset(
 
 
 def pull_checkpoint(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:
-    """A local checkpoint folder in Hub layout (`UncGraspPolicy.from_pretrained` takes it)."""
+    """A local checkpoint folder in Hub layout (`UncGraspPolicy.from_pretrained` takes it). A name that
+    can only be a path and does not exist is reported as a missing folder, not tried on the Hub."""
     p = Path(repo_id_or_path)
     if p.exists():
         return find_pretrained_model(p)
-    path = _api(api).snapshot_download(repo_id=str(repo_id_or_path), repo_type="model", revision=revision, local_dir=local_dir)
+    check_local_path(repo_id_or_path, "checkpoint")
+    path = _download(_api(api), str(repo_id_or_path), "model", revision, local_dir)
     return find_pretrained_model(path)
+
+
+def _download(api, repo_id: str, repo_type: str, revision: str | None, local_dir) -> str:
+    def download() -> str:
+        return api.snapshot_download(repo_id=repo_id, repo_type=repo_type, revision=revision, local_dir=local_dir)
+
+    return bounded_hub_call(download, f"pull of {repo_type} {repo_id} (not a local folder either)", endpoint_of(api))
 
 
 def pull_dataset(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:
@@ -150,5 +168,5 @@ def pull_dataset(repo_id_or_path: str | Path, revision: str | None = None, local
     p = Path(repo_id_or_path)
     if p.exists():
         return check_dataset_root(p)
-    path = _api(api).snapshot_download(repo_id=str(repo_id_or_path), repo_type="dataset", revision=revision, local_dir=local_dir)
-    return check_dataset_root(path)
+    check_local_path(repo_id_or_path, "dataset")
+    return check_dataset_root(_download(_api(api), str(repo_id_or_path), "dataset", revision, local_dir))

@@ -24,12 +24,13 @@ import logging
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Protocol
 
 import cv2
 import numpy as np
 
-from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
-from lerobot_uncgrasp.robot.settings import CharucoSettings
+from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec, load_cell
+from lerobot_uncgrasp.robot.settings import CharucoSettings, RobotSettings
 
 logger = logging.getLogger(__name__)
 
@@ -113,25 +114,40 @@ def write_hand_eye(cell_directory: Path, result: HandEyeResult) -> None:
     _update_cell_json(cell_directory, update)
 
 
-def calibrate_hand_eye_on_robot(robot, min_poses: int = 4) -> HandEyeResult:
-    """Drive a connected `FrankaSuctionCell` through robot.json's calibration poses, detect the
-    board at each, solve, and write the result into the cell folder."""
+class HandEyeRobot(Protocol):
+    """What hand-eye calibration needs of a connected cell robot (`FrankaSuctionCell` has it)."""
+
+    settings: RobotSettings
+    cell: CellSpec
+
+    def move_to_joints(self, q, phase: str = ...) -> None: ...
+
+    def go_to_observe_pose(self) -> None: ...
+
+    def end_effector_pose(self) -> np.ndarray: ...
+
+    def read_camera(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def calibrate_hand_eye_on_robot(robot: HandEyeRobot, min_poses: int = 4) -> HandEyeResult:
+    """Drive a connected cell robot through robot.json's calibration poses, detect the board at
+    each, solve, and write the result into the cell folder."""
     s = robot.settings
     if len(s.calibration_joint_poses) < min_poses:
         raise ValueError(f"robot.json lists {len(s.calibration_joint_poses)} calibration_joint_poses, need at least {min_poses}")
     board = charuco_board(s.charuco)
     arm, cam = [], []
     for i, q in enumerate(s.calibration_joint_poses):
-        robot._move_joints(np.asarray(q), s.speed_factor_transit, f"calibration pose {i}", None)
-        color, _ = robot.camera.read()
+        robot.move_to_joints(q, f"calibration pose {i}")
+        color, _ = robot.read_camera()
         found = estimate_board_pose(color, robot.cell.camera, board)
         if found is None:
             logger.warning("Calibration pose %d: board not found, skipped", i)
             continue
-        arm.append(np.asarray(robot.panda.get_pose(), dtype=np.float64))
+        arm.append(robot.end_effector_pose())
         cam.append(found[0])
         logger.info("Calibration pose %d: %d corners", i, found[1])
-    robot._go_observe()
+    robot.go_to_observe_pose()
     if len(arm) < min_poses:
         raise RuntimeError(f"The board was seen in {len(arm)} poses, need {min_poses}: check lighting, the board and the poses")
     result = solve_hand_eye(arm, cam)
@@ -194,10 +210,13 @@ def main(argv: list[str] | None = None) -> int:
         print(write_empty_bin(cell.directory, empty_bin_height([scene.empty_bin_maps()])))
         scene.close()
         return 0
-    from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
-    from lerobot_uncgrasp.robot.franka_suction_cell import FrankaSuctionCell
+    from lerobot.robots.utils import make_robot_from_config
 
-    robot = FrankaSuctionCell(FrankaSuctionCellConfig(cell=str(cell.directory), robot_ip=args.robot_ip))
+    from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
+
+    # LeRobot's factory finds the robot class by name: calibration never imports the robot module,
+    # which imports calibration (robot.calibrate()).
+    robot = make_robot_from_config(FrankaSuctionCellConfig(cell=str(cell.directory), robot_ip=args.robot_ip))
     robot.connect(calibrate=False)
     try:
         if args.what == "hand-eye":

@@ -169,6 +169,29 @@ class FrankaSuctionCell(SuctionCellRobot):
         calibrate_hand_eye_on_robot(self)
         self.cell = load_cell(self.cell.directory)
 
+    # ------------------------------------------------------------------ what calibration drives
+    # A small public API (robot.calibrate.HandEyeRobot) so calibration needs none of the internals.
+    def move_to_joints(self, q, phase: str = "joint target") -> None:
+        """Joint move at the transit speed, under the motion watchdog; CellError if it does not arrive."""
+        self._require_connected()
+        self._move_joints(np.asarray(q, dtype=np.float64), self.settings.speed_factor_transit, phase, None)
+
+    def go_to_observe_pose(self) -> None:
+        """Back to robot.json's observe pose (the arm out of the camera's view)."""
+        self._require_connected()
+        self._go_observe()
+
+    def end_effector_pose(self) -> np.ndarray:
+        """T_base_ee (4, 4) of the flange, read under the motion watchdog."""
+        self._require_connected()
+        return np.asarray(self._guard(self.panda.get_pose, self.settings.motion_timeout_s, "read pose"), dtype=np.float64)
+
+    def read_camera(self) -> tuple[np.ndarray, np.ndarray]:
+        """One aligned frame: color (h, w, 3) uint8 RGB, depth (h, w) float32 metres."""
+        self._require_connected()
+        return self.camera.read()
+
+
     def disconnect(self) -> None:
         errors = []
         if self.pump is not None:

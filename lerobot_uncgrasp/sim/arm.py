@@ -85,7 +85,7 @@ def assemble_arm(scene):
     from robosuite.models.grippers import GRIPPER_MAPPING
 
     GRIPPER_MAPPING["UncGraspCellSuctionCup"] = _cup_gripper_factory(scene)
-    task = getattr(scene, "_arm_task", None)
+    task = scene.arm_task
     if task is None:
         cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
         cfg["body_parts"] = {"right": cfg["body_parts"]["right"]}  # the Panda has one arm, no torso/head/base
@@ -96,7 +96,7 @@ def assemble_arm(scene):
             has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, render_camera=None,
             control_freq=CONTROL_FREQ, horizon=10**9, ignore_done=True, hard_reset=True, initialization_noise=None,
         )
-        scene._arm_task = task
+        scene.arm_task = task
     task.reset()
     model, data = task.sim.model._model, task.sim.data._data
     model.opt.timestep = scene.config.timestep

@@ -125,6 +125,8 @@ class BinScene:
         self.last_maps: TopDownMaps | None = None
         self._empty_maps: TopDownMaps | None = None
         self._driver = None
+        # Arm mode: the robosuite task, built once by sim.arm and reused by every reset.
+        self.arm_task = None
 
     # ------------------------------------------------------------------ scene
     def reset(
@@ -456,10 +458,10 @@ class BinScene:
         if self._driver is not None:
             self._driver.close()
             self._driver = None
-        task = getattr(self, "_arm_task", None)
+        task = getattr(self, "arm_task", None)  # None too when __init__ failed before setting it
         if task is not None:
             task.close()
-            self._arm_task = None
+            self.arm_task = None
         if self._sim_camera is not None:
             self._sim_camera.close()
             self._sim_camera = None

@@ -28,7 +28,7 @@ if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$WANT" ] && [ -x .venv/bin/python ]
 fi
 
 if [ ! -x .venv/bin/python ]; then
-  PY=$(find_python312) || { echo "error: uncgrasp needs Python 3.12 (lerobot 0.6.x requires >= 3.12) and no python3.12 was found on PATH or under pyenv. Install Python 3.12 and rerun." >&2; exit 1; }
+  PY=$(find_python312) || { echo "error: uncgrasp needs Python 3.12 (lerobot 0.7.x requires >= 3.12) and no python3.12 was found on PATH or under pyenv. Install Python 3.12 and rerun." >&2; exit 1; }
   echo "Creating .venv with $PY"
   "$PY" -m venv .venv
 fi
@@ -37,13 +37,13 @@ fi
 echo "Installing uncgrasp[$EXTRAS] into .venv (first time: a few minutes, ~2.5 GB)"
 .venv/bin/python -m pip install --quiet -e ".[$EXTRAS]"
 
-# robosuite depends on opencv-python (GUI build), lerobot on opencv-python-headless (< 4.14);
+# robosuite depends on opencv-python (GUI build), lerobot on opencv-python-headless (< 4.15);
 # both ship the same `cv2` package and the last one installed wins. We keep only the headless
 # build, in lerobot's range: there is no screen here and nothing of ours opens a window.
 if .venv/bin/python -m pip show opencv-python >/dev/null 2>&1; then
   .venv/bin/python -m pip uninstall --quiet -y opencv-python
 fi
-.venv/bin/python -m pip install --quiet --force-reinstall --no-deps "opencv-python-headless>=4.9,<4.14"
+.venv/bin/python -m pip install --quiet --force-reinstall --no-deps "opencv-python-headless>=4.9,<4.15"
 
 echo "$WANT" > "$STAMP"
 echo "Setup done: .venv ready"

@@ -69,7 +69,7 @@ def write_tiny_dataset(root: Path) -> None:
 def lerobot_train(args: list[str], cwd: Path) -> str:
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
     cmd = [str(LEROBOT_TRAIN), *args, "--steps=3", "--batch_size=2", "--save_freq=3", "--log_freq=1",
-           "--num_workers=0", "--policy.device=cpu", "--policy.push_to_hub=false", "--wandb.enable=false"]
+           "--num_workers=0", "--policy.device=cpu", "--policy.push_to_hub=false", "--trackio.enable=false"]
     result = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=240)
     log = result.stdout + result.stderr
     assert result.returncode == 0, log[-4000:]

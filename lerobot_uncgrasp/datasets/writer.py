@@ -23,28 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
+from lerobot_uncgrasp.datasets.lerobot_adapter import per_channel_map_stats
 
 logger = logging.getLogger(__name__)
 
 TASK_KEY = "task"
-
-
-def per_channel_stats(values: np.ndarray, feature_shape: tuple[int, ...]) -> dict[str, np.ndarray]:
-    """LeRobot-style stats of a stack of maps (N, *feature_shape), reduced over all but the channel
-    axis: (C, 1, 1) for (C, H, W) features, (1, 1) for (H, W) ones (both broadcast onto the map)."""
-    from lerobot.datasets.compute_stats import get_feature_stats
-
-    if len(feature_shape) not in (2, 3):
-        raise ValueError(f"per-channel stats need (C, H, W) or (H, W) maps, got {feature_shape}")
-    channels = feature_shape[0] if len(feature_shape) == 3 else 1
-    values = np.asarray(values, dtype=np.float64).reshape(-1, channels, *feature_shape[-2:])
-    stats = get_feature_stats(values, axis=(0, 2, 3), keepdims=True)
-    out_shape = (channels, 1, 1) if len(feature_shape) == 3 else (1, 1)
-    return {k: v if k == "count" else v.reshape(out_shape) for k, v in stats.items()}
-
-
-def dense_map_keys(features: dict) -> list[str]:
-    return [k for k, ft in features.items() if ft["dtype"] == "float32" and len(ft["shape"]) >= 2]
 
 
 class SceneDatasetWriter:
@@ -177,30 +160,13 @@ class SceneDatasetWriter:
                 self.repo_id, fps=self.fps, features=self.features, root=self.root,
                 robot_type=self.robot_type, use_videos=False, metadata_buffer_size=1,
             )
-        self._compact_dense_stats(ds)
         for index in indices:
             frame = self._load_frame(index)
-            self._episode_frames = [frame]
             ds.add_frame(frame)
-            ds.save_episode()
+            with per_channel_map_stats(ds, lambda frame=frame: [frame]):
+                ds.save_episode()
         ds.finalize()
         if self.on_commit is not None:
             self.on_commit(self.root)
         self._transaction.commit()
         self._num_committed += len(indices)
-
-    def _compact_dense_stats(self, ds) -> None:
-        """Replace LeRobot's per-element stats of dense maps by per-channel ones, as each episode is
-        saved (the episode's frames are known here; LeRobot passes only the stats on)."""
-        keys = dense_map_keys(self.features)
-        meta = ds.meta
-        save = meta.save_episode
-
-        def save_episode(episode_index, episode_length, episode_tasks, episode_stats, episode_metadata):
-            stats = dict(episode_stats)
-            for key in keys:
-                values = np.stack([np.asarray(f[key], dtype=np.float32) for f in self._episode_frames])
-                stats[key] = per_channel_stats(values, tuple(self.features[key]["shape"]))
-            return save(episode_index, episode_length, episode_tasks, stats, episode_metadata)
-
-        meta.save_episode = save_episode

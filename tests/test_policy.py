@@ -21,6 +21,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_Q,
 )
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+from lerobot_uncgrasp.policy.nets import squash_tilt
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
 from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb_delta
 
@@ -222,7 +223,8 @@ def test_nan_and_all_invalid_depth_give_no_grasp_not_a_crash():
     batch[OBS_HEIGHT][0] = torch.nan  # sample 0: no depth at all (mask still says 1)
     batch[OBS_MASK][1] = 0.0  # sample 1: everything masked
     batch[OBS_HEIGHT][2, 0, :, : W // 2] = torch.inf  # sample 2: half the map without depth
-    action = policy.select_action(batch)
+    pre, _ = make_uncgrasp_pre_post_processors(policy.config)  # the one place the maps are cleaned
+    action = policy.select_action(pre(batch))
     sel = policy.last_selection
     assert sel["no_grasp"].tolist() == [True, True, False]
     assert torch.isnan(action[:2]).all() and torch.isfinite(action[2]).all()
@@ -286,8 +288,9 @@ def test_no_grasp_transitions_are_left_out_and_bad_pixels_rejected():
 @pytest.mark.parametrize("exploration", ["ucb", "sac"])
 def test_online_actor_loss_reaches_the_action_map_only_at_the_executed_pixel(exploration):
     """The paper's online objective: on grasp transitions the actor, like the critic, is trained
-    at the selected pixel only (on dense data at every valid pixel)."""
-    policy = make_policy(exploration=exploration).train()
+    at the selected pixel only (on dense data at every valid pixel). Checked on the full-map path,
+    whose action maps exist everywhere (the local path equals it: tests/test_crops.py)."""
+    policy = make_policy(exploration=exploration, local_transition_loss=False).train()
     captured = {}
     actor = policy.model.actor
 
@@ -347,7 +350,7 @@ def test_actor_loss_does_not_train_the_critic():
     actor_emb, critic_emb = policy.model.encode(x)
     mean, _ = policy._actor_maps(actor_emb)
     sf = policy.model.critic_state_features(critic_emb)
-    q = policy._critic_q(policy.model.critic(sf.detach(), policy.config.max_tilt * torch.tanh(mean), detach_weights=True))
+    q = policy._critic_q(policy.model.critic(sf.detach(), squash_tilt(mean, policy.config.max_tilt), detach_weights=True))
     (-q.mean()).backward()
     assert all(p.grad is None or p.grad.abs().sum() == 0 for p in policy.model.critic_parameters())
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.model.actor_parameters())

@@ -28,6 +28,12 @@ def _axis_slope(h, m, dim: int) -> tuple[torch.Tensor, torch.Tensor]:
     return slope, (count > 0).to(h.dtype) * m
 
 
+def normals_radius(smoothing: int) -> int:
+    """How far (in cells) `normals_from_height` reads around a cell: the neighbours of the slopes
+    (1) and the smoothing window over them (`smoothing`)."""
+    return 1 + max(int(smoothing), 0)
+
+
 def normals_from_height(
     height: torch.Tensor, mask: torch.Tensor, cell_size: float, smoothing: int = 1
 ) -> torch.Tensor:

@@ -31,6 +31,7 @@ from lerobot_uncgrasp.constants import (
 DEFAULT_MAX_ROTATION = math.pi  # [rad]: the bin has no preferred yaw for a suction cup
 DEFAULT_MAX_TRANSLATION = 8.0  # [cells]
 DEFAULT_COLOR_JITTER = 0.2  # relative strength of brightness, contrast and saturation changes
+CROP_ORIGIN = "crop.origin"  # (B, 2) long: the (row, col) on the full map of each window's first cell
 
 
 def _param(config, name: str, default: float) -> float:
@@ -53,18 +54,21 @@ def random_rigid_motions(
     return theta, shift
 
 
-def _sampling_grid(theta: torch.Tensor, shift: torch.Tensor, height: int, width: int) -> torch.Tensor:
-    """grid_sample grid (B, H, W, 2): where each output cell reads the input.
+def _sampling_grid(theta: torch.Tensor, shift: torch.Tensor, height: int, width: int,
+                   rows: torch.Tensor | None = None, cols: torch.Tensor | None = None) -> torch.Tensor:
+    """grid_sample grid (B, h, w, 2): where each output cell reads the (height, width) input.
 
     The scene moves by p_out = R(theta) (p_in - c) + c + t in metric cell units with y up, so each
-    output cell reads p_in = R(-theta) (p_out - c - t) + c.
+    output cell reads p_in = R(-theta) (p_out - c - t) + c. The output cells are the whole map, or
+    per-sample windows of it: rows (B, h) and cols (B, w) (indices on the full map, any integers).
     """
     device, dtype = theta.device, torch.float32
-    rows = torch.arange(height, device=device, dtype=dtype)
-    cols = torch.arange(width, device=device, dtype=dtype)
-    v, u = torch.meshgrid(rows, cols, indexing="ij")
-    X = (u - (width - 1) / 2)[None] - shift[:, 0, None, None]  # along +x
-    Y = (-(v - (height - 1) / 2))[None] - shift[:, 1, None, None]  # along +y (rows run along -y)
+    B = theta.shape[0]
+    rows = torch.arange(height, device=device, dtype=dtype).expand(B, height) if rows is None else rows.to(dtype)
+    cols = torch.arange(width, device=device, dtype=dtype).expand(B, width) if cols is None else cols.to(dtype)
+    v, u = rows[:, :, None], cols[:, None, :]
+    X = (u - (width - 1) / 2) - shift[:, 0, None, None]  # along +x
+    Y = (-(v - (height - 1) / 2)) - shift[:, 1, None, None]  # along +y (rows run along -y)
     c, s = torch.cos(theta)[:, None, None], torch.sin(theta)[:, None, None]
     X_in = c * X + s * Y
     Y_in = -s * X + c * Y
@@ -96,18 +100,27 @@ def rotate_tilt_angles(alpha: torch.Tensor, beta: torch.Tensor, theta: torch.Ten
     return angles_from_normals(rotated)
 
 
-def color_jitter(color: torch.Tensor, strength: float, generator: torch.Generator | None = None) -> torch.Tensor:
+def _gray(color: torch.Tensor) -> torch.Tensor:
+    return 0.299 * color[:, 0:1] + 0.587 * color[:, 1:2] + 0.114 * color[:, 2:3]
+
+
+def color_jitter(color: torch.Tensor, strength: float, generator: torch.Generator | None = None,
+                 image_gray_mean: torch.Tensor | None = None) -> torch.Tensor:
     """Per-sample brightness, contrast and saturation factors in [1 - strength, 1 + strength] on
-    color (B, 3, H, W) in [0, 1]; clamped back to [0, 1]."""
+    color (B, 3, H, W) in [0, 1]; clamped back to [0, 1]. Contrast scales about the image's mean
+    gray: of `color` itself, or `image_gray_mean` (B,) when `color` is a crop of a larger image."""
     if strength <= 0:
         return color
     B = color.shape[0]
     factors = (1 + (2 * torch.rand(B, 3, generator=generator) - 1) * strength).to(color)
     brightness, contrast, saturation = (factors[:, i, None, None, None] for i in range(3))
     out = color * brightness
-    gray = (0.299 * out[:, 0:1] + 0.587 * out[:, 1:2] + 0.114 * out[:, 2:3])
-    out = (out - gray.mean(dim=(2, 3), keepdim=True)) * contrast + gray.mean(dim=(2, 3), keepdim=True)
-    gray = (0.299 * out[:, 0:1] + 0.587 * out[:, 1:2] + 0.114 * out[:, 2:3])
+    if image_gray_mean is None:
+        mean = _gray(out).mean(dim=(2, 3), keepdim=True)
+    else:
+        mean = image_gray_mean.to(out).reshape(B, 1, 1, 1) * brightness
+    out = (out - mean) * contrast + mean
+    gray = _gray(out)
     out = (out - gray) * saturation + gray
     return out.clamp(0.0, 1.0)
 
@@ -177,4 +190,70 @@ def augment_dense_batch(
         angles = _warp(batch[TARGET_ACTION].float(), grid, "nearest")
         alpha, beta = rotate_tilt_angles(angles[:, 0], angles[:, 1], theta)
         out[TARGET_ACTION] = torch.stack([alpha, beta], dim=1).to(batch[TARGET_ACTION].dtype)
+    return out
+
+
+def crop_dense_batch(
+    batch: dict[str, torch.Tensor], size: tuple[int, int], margin: int = 0, config=None, augment: bool = True,
+    generator: torch.Generator | None = None,
+) -> dict[str, torch.Tensor]:
+    """One random (rows, cols) = `size` window per sample of a dense batch, with the augmentation
+    of `augment_dense_batch` when `augment`: the same result as augmenting the whole maps and then
+    cropping, but only the window is ever resampled, so the cost follows the window, not the map.
+
+    The inputs (OBS_COLOR, OBS_HEIGHT, OBS_MASK; sanitised, (B, C, H, W)) come back `margin` cells
+    larger on every side (cells beyond the map invalid, as a map border is), so that the normals
+    computed from them are exact inside the window; the targets (TARGET_Q, TARGET_ACTION,
+    TARGET_MASK) come back at the window's size, and CROP_ORIGIN gives where each window lies. Contrast jitter keeps the whole image's mean gray
+    (estimated on every fourth row and column of the augmented map), not the window's."""
+    height_map = batch[OBS_HEIGHT]
+    B, _, H, W = height_map.shape
+    h, w = (int(v) for v in size)
+    if not (0 < h <= H and 0 < w <= W) or margin < 0:
+        raise ValueError(f"crop size {size} must fit the {H}x{W} maps (and margin {margin} be >= 0)")
+    device = height_map.device
+    top = torch.randint(0, H - h + 1, (B,), generator=generator).to(device)
+    left = torch.randint(0, W - w + 1, (B,), generator=generator).to(device)
+    m = int(margin)
+    out = {**batch, CROP_ORIGIN: torch.stack([top, left], dim=1)}
+    rows = top[:, None] + torch.arange(-m, h + m, device=device)  # (B, h + 2m)
+    cols = left[:, None] + torch.arange(-m, w + m, device=device)
+    if augment:
+        theta, shift = random_rigid_motions(
+            B, _param(config, "augment_max_rotation", DEFAULT_MAX_ROTATION),
+            _param(config, "augment_max_translation", DEFAULT_MAX_TRANSLATION), generator, device,
+        )
+        grid = _sampling_grid(theta, shift, H, W, rows, cols)
+        inner = grid[:, m:m + h, m:m + w]
+        valid = batch[OBS_MASK].float()
+        new_valid = _warp(valid, grid, "nearest")
+        smooth_height = _warp(height_map * valid, grid, "bilinear") / _warp(valid, grid, "bilinear").clamp_min(1e-6)
+        out[OBS_HEIGHT] = torch.where(new_valid > 0.5, smooth_height, torch.zeros_like(smooth_height))
+        out[OBS_MASK] = new_valid
+        step = 4
+        coarse = _sampling_grid(theta, shift, H, W, torch.arange(0, H, step, device=device).expand(B, -1),
+                                torch.arange(0, W, step, device=device).expand(B, -1))
+        image_gray_mean = _gray(_warp(batch[OBS_COLOR].float(), coarse, "bilinear")).mean(dim=(1, 2, 3))
+        color = _warp(batch[OBS_COLOR].float(), grid, "bilinear")
+        out[OBS_COLOR] = color_jitter(color, _param(config, "augment_color_jitter", DEFAULT_COLOR_JITTER), generator,
+                                      image_gray_mean)
+        out[TARGET_Q] = _warp(batch[TARGET_Q][:, None].float(), inner, "nearest")[:, 0]
+        out[TARGET_MASK] = _warp(batch[TARGET_MASK][:, None].float(), inner, "nearest")[:, 0]
+        angles = _warp(batch[TARGET_ACTION].float(), inner, "nearest")
+        alpha, beta = rotate_tilt_angles(angles[:, 0], angles[:, 1], theta)
+        out[TARGET_ACTION] = torch.stack([alpha, beta], dim=1)
+        return out
+    b = torch.arange(B, device=device)[:, None, None]
+
+    def window(x: torch.Tensor, pad: int) -> torch.Tensor:  # (B, C, H, W) -> (B, C, h + 2 pad, w + 2 pad)
+        x = F.pad(x, (pad, pad, pad, pad)) if pad else x
+        r = (rows[:, m - pad:m + h + pad] + pad)[:, :, None]
+        c = (cols[:, m - pad:m + w + pad] + pad)[:, None, :]
+        return x[b, :, r, c].permute(0, 3, 1, 2)
+
+    for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK):
+        out[key] = window(batch[key].float(), m)
+    out[TARGET_Q] = window(batch[TARGET_Q][:, None].float(), 0)[:, 0]
+    out[TARGET_MASK] = window(batch[TARGET_MASK][:, None].float(), 0)[:, 0]
+    out[TARGET_ACTION] = window(batch[TARGET_ACTION].float(), 0)
     return out

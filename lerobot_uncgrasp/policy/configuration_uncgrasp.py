@@ -42,14 +42,17 @@ class UncGraspConfig(PreTrainedConfig):
     huber_kappa: float = 1.0  # threshold of the quantile Huber loss
     min_variance: float = 1e-4  # floor of the mv variance head (keeps the NLL finite)
 
-    # Exploration (used by select_action when policy.explore is true). It also picks the actor
-    # objective: "sac" trains on reparameterised samples with the entropy bonus (the baseline),
-    # "ucb" maximises Q at the mean action A_mu, the action UCB executes.
+    # Exploration: the only place it is set (`--policy.exploration=ucb --policy.uncertainty=total`
+    # for lerobot-train, uncgrasp-online and uncgrasp-record alike). It applies when a caller asks
+    # select_action to explore (the online actors, the recorder; `--explore=false` there acts
+    # greedily); evaluation is greedy. It also picks the actor objective: "sac" trains on
+    # reparameterised samples with the entropy bonus (the baseline), "ucb" maximises Q at the mean
+    # action A_mu, the action UCB executes.
     exploration: str = "ucb"  # "ucb" (argmax Q + delta * V) or "sac" (sample the Gaussian policy)
     uncertainty: str = "epistemic"  # V for UCB: "epistemic", "aleatoric" or "total"
     ucb_ratio: float = 1.0  # delta
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
-    ucb_schedule_steps: int = 3000
+    ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
     # Optimisation. LeRobot's trainer takes the batch size from --batch_size (the paper: 12).
     actor_lr: float = 1e-4
@@ -95,6 +98,14 @@ class UncGraspConfig(PreTrainedConfig):
     trunk_channels: list[int] = field(default_factory=lambda: [16, 32, 48, 64])  # per level, level i at stride 2^i
     trunk_blocks: int = 2  # residual blocks at the coarsest level
     head_hidden: int = 32  # width of the per-pixel (1x1) heads
+
+    # Training cost (training semantics unchanged by the first). On grasp transitions only the executed
+    # pixel carries a loss: `local_transition_loss` runs the networks on crops of their receptive field
+    # around it and decodes the full-resolution level at that pixel only (the same loss and gradients;
+    # false: the full-map path). `dense_crop` = [rows, cols] trains dense batches on one random crop per
+    # sample (after augmentation, which it makes cheaper too) instead of the whole map; null: the whole map.
+    local_transition_loss: bool = True
+    dense_crop: list[int] | None = None
 
     # Augmentation of dense batches (lerobot_uncgrasp.policy.augmentation reads these names).
     augmentation: bool = True
@@ -157,6 +168,15 @@ class UncGraspConfig(PreTrainedConfig):
             OBS_HEIGHT: PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
             OBS_MASK: PolicyFeature(type=FeatureType.STATE, shape=(1, H, W)),
         }
+
+    def exploration_name(self, explore: bool = True) -> str:
+        """How an actor with this config chooses grasps: `greedy`, `sac` or `ucb/<uncertainty>/<schedule>`
+        (the task string of recorded grasp episodes and the label of online runs)."""
+        if not explore:
+            return "greedy"
+        if self.exploration == "ucb":
+            return f"ucb/{self.uncertainty}/{self.ucb_schedule}"
+        return self.exploration
 
     @property
     def critic_outputs(self) -> int:

@@ -12,6 +12,7 @@ stay consistent with the rotated scene by construction; the online learners, whi
 
 from __future__ import annotations
 
+import logging
 import math
 
 import torch
@@ -31,12 +32,21 @@ from lerobot_uncgrasp.constants import (
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception import normals_from_height
+from lerobot_uncgrasp.perception.normals import normals_radius
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-from lerobot_uncgrasp.policy.nets import INPUT_CHANNELS, EnsembleConvSAC, gather_pixels
-from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, sanitize_maps
+from lerobot_uncgrasp.policy.nets import (
+    INPUT_CHANNELS,
+    EnsembleConvSAC,
+    gather_pixels,
+    receptive_crops,
+    squash_tilt,
+    squash_tilt_log_det,
+)
+from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, check_policy_maps
 from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
 
 DENSE_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK)
+logger = logging.getLogger(__name__)
 
 
 class UncGraspPolicy(PreTrainedPolicy):
@@ -75,6 +85,44 @@ class UncGraspPolicy(PreTrainedPolicy):
         self.explore = False
         self.online_step = 0
         self.last_selection: dict | None = None
+        self._excluded: dict[int, set[tuple[int, int]]] = {}  # batch sample -> pixels refused this episode
+
+    # ---------------------------------------------------------------- loading
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, **kwargs):
+        """LeRobot's loader, with the checkpoint checked first: a missing local folder is reported
+        as such (not as a bad Hub repo id), and config.json must be valid JSON (the error names it)."""
+        from pathlib import Path
+
+        from lerobot_uncgrasp.hub.verify import check_local_path, read_json_file
+
+        check_local_path(pretrained_name_or_path)
+        folder = Path(str(pretrained_name_or_path))
+        if folder.is_dir() and config is None:
+            read_json_file(folder / "config.json")
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        """Load the weights with every error naming `model_file`: unreadable or truncated files, NaN or
+        inf weights, and weights missing for this config (LeRobot's loader would leave them random)."""
+        from lerobot_uncgrasp.hub.verify import CheckpointError, load_safetensors_file
+
+        tensors = load_safetensors_file(model_file)
+        expected = model.state_dict()
+        missing = sorted(set(expected) - set(tensors))
+        unexpected = sorted(set(tensors) - set(expected))
+        if missing or (strict and unexpected):
+            raise CheckpointError(
+                f"{model_file}: does not match this policy config: missing {missing[:5]}{' ...' if len(missing) > 5 else ''}, "
+                f"unexpected {unexpected[:5]}{' ...' if len(unexpected) > 5 else ''}"
+            )
+        bad_shapes = [f"{k} {tuple(tensors[k].shape)} != {tuple(v.shape)}" for k, v in expected.items() if tensors[k].shape != v.shape]
+        if bad_shapes:
+            raise CheckpointError(f"{model_file}: tensor shapes do not match this policy config: {bad_shapes[:3]}")
+        model.load_state_dict({k: tensors[k] for k in expected}, strict=True)
+        return model
 
     # ---------------------------------------------------------------- LeRobot API
 
@@ -88,7 +136,9 @@ class UncGraspPolicy(PreTrainedPolicy):
         return groups
 
     def reset(self):
+        """A new episode: forget the last selection and the pixels the cell refused."""
         self.last_selection = None
+        self._excluded = {}
 
     def set_online_step(self, step: int) -> None:
         """The online step count that drives the cosine UCB schedule."""
@@ -106,20 +156,44 @@ class UncGraspPolicy(PreTrainedPolicy):
     # ---------------------------------------------------------------- inference
 
     def _inputs(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], Tensor]:
-        """Sanitised maps and the network input (B, 8, H, W): color, normals, height, mask."""
-        obs = sanitize_maps({k: batch[k] for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK) if k in batch}, self.config.map_height, self.config.map_width)
+        """The maps and the network input (B, 8, H, W): color, normals, height, mask."""
+        obs = self._checked_maps(batch)
+        return obs, self._network_input(obs[OBS_COLOR], obs[OBS_HEIGHT], obs[OBS_MASK])
+
+    def _checked_maps(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The three maps on the policy's device. They come cleaned by the preprocessor
+        (`sanitize_maps`, the one place they are); here only their keys and shapes are checked."""
+        check_policy_maps(batch, self.config.map_height, self.config.map_width)
         device = self.log_temperature.device
-        color, height, mask = (obs[k].to(device) for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK))
+        return {k: batch[k].to(device) for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)}
+
+    def _network_input(self, color: Tensor, height: Tensor, mask: Tensor) -> Tensor:
+        """(B, 8, h, w): color, normals, height, mask, from sanitised maps of any size (a crop too)."""
         normals = normals_from_height(height, mask, self.grid.cell_size, self.config.normals_smoothing)
         x = torch.cat([color * 2.0 - 1.0, normals, height / self.config.height_scale, mask], dim=1)
         assert x.shape[1] == INPUT_CHANNELS
-        return {OBS_COLOR: color, OBS_HEIGHT: height, OBS_MASK: mask}, x
+        return x
 
     def _actor_maps(self, actor_emb: Tensor) -> tuple[Tensor, Tensor]:
         """Pre-squash mean and log-std (B, N, 2, H, W), log-std bounded softly to [log_std_min, log_std_max]."""
-        mean, raw_log_std = self.model.actor(actor_emb)
+        return self._bounded_log_std(*self.model.actor(actor_emb))
+
+    def _bounded_log_std(self, mean: Tensor, raw_log_std: Tensor) -> tuple[Tensor, Tensor]:
         lo, hi = self.config.log_std_min, self.config.log_std_max
         return mean, lo + 0.5 * (hi - lo) * (torch.tanh(raw_log_std) + 1.0)
+
+    def input_radius(self) -> int:
+        """How far (in map cells) the networks' output at a pixel can see into the raw maps: the
+        trunks' receptive field (computed from their layers) plus the normals' own reach."""
+        return self.model.receptive_field_radius() + normals_radius(self.config.normals_smoothing)
+
+    def _embeddings_at(self, obs: dict[str, Tensor], pixels: Tensor) -> tuple[Tensor, Tensor]:
+        """(actor, critic) embeddings (B, N, C) at one pixel per sample, computed on crops of the
+        maps that hold the pixels' receptive fields (the whole map when those are as large) and
+        decoded at full resolution only there: the same values, loss and gradients as the full map."""
+        crops, at = receptive_crops([obs[OBS_COLOR], obs[OBS_HEIGHT], obs[OBS_MASK]], pixels,
+                                    self.input_radius(), self.model.stride)
+        return self.model.encode_at(self._network_input(*crops), at)
 
     def _critic_q(self, out: Tensor) -> Tensor:
         """Q (B, N, ...) from raw critic outputs (B, N, O, ...): the mean head (mv) or the quantile mean (qr)."""
@@ -138,7 +212,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         obs, x = self._inputs(batch)
         actor_emb, critic_emb = self.model.encode(x)
         mean, log_std = self._actor_maps(actor_emb)
-        action_map = (self.config.max_tilt * torch.tanh(mean)).mean(dim=1)  # A_mu: mean of the agents' A_mu,j
+        action_map = squash_tilt(mean, self.config.max_tilt).mean(dim=1)  # A_mu: mean of the agents' A_mu,j
         state_features = self.model.critic_state_features(critic_emb)
         out = self.model.critic(state_features, action_map.unsqueeze(1))  # every critic on the executed A_mu
         maps = self._ensemble_maps(out)
@@ -162,8 +236,11 @@ class UncGraspPolicy(PreTrainedPolicy):
 
         Greedy: argmax Q with A_mu. Exploring with `ucb`: argmax Q + delta * V with A_mu; with `sac`:
         an action map sampled from the ensemble's Gaussian policy, argmax of Q on it, the sampled
-        action there. Pixels with mask 0 are never chosen; a sample without any valid pixel gets a
-        NaN action and `no_grasp` True."""
+        action there. Only pixels with valid depth that were not refused in this episode
+        (`exclude_pixel`) are candidates. A sample gets a NaN action and `no_grasp` True, with the
+        reason in `last_selection["reason"]`, when no candidate is left, or when the network's score
+        or action is not finite at any valid pixel: a network that outputs NaN or inf is broken,
+        and none of its grasps is trusted."""
         explore = self.explore if explore is None else bool(explore)
         maps, internals = self._predict(batch)
         action_map, q_map, delta = maps["action_map"], maps["q"], 0.0
@@ -177,12 +254,18 @@ class UncGraspPolicy(PreTrainedPolicy):
             score = q_map = self._critic_q(out).mean(dim=1)  # Q of the sampled actions
         height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
         B, H, W = score.shape
-        flat = torch.where(mask, score, torch.full_like(score, -torch.inf)).reshape(B, H * W)
-        flat = torch.nan_to_num(flat, nan=-torch.inf)  # a NaN score never wins
-        no_grasp = ~mask.reshape(B, -1).any(dim=1)
-        index = flat.argmax(dim=1)
+        finite = torch.isfinite(score) & torch.isfinite(q_map) & torch.isfinite(action_map).all(dim=1)
+        broken = (mask & ~finite).reshape(B, -1).any(dim=1)  # (B,): a non-finite output where it could be chosen
+        candidates = mask & finite & ~self._excluded_mask(B, H, W, score.device)
+        # Masked out with a boolean, never by a score: -inf survives no nan_to_num and no argmax tie.
+        flat = torch.where(candidates, score, torch.zeros_like(score)).reshape(B, H * W)
+        no_grasp = broken | ~candidates.reshape(B, -1).any(dim=1)
+        flat = torch.where(candidates.reshape(B, -1), flat, torch.full_like(flat, -torch.inf))
+        index = torch.where(no_grasp, 0, flat.argmax(dim=1))
         rows, cols = index // W, index % W
         batch_index = torch.arange(B, device=score.device)
+        chosen_ok = candidates[batch_index, rows, cols]
+        no_grasp = no_grasp | ~chosen_ok  # belt and braces: the chosen pixel itself must be a candidate
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
         alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
@@ -192,14 +275,46 @@ class UncGraspPolicy(PreTrainedPolicy):
         v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
-        self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp}
+        reasons = [self._no_grasp_reason(mask[b], finite[b], candidates[b]) if no_grasp[b] else "" for b in range(B)]
+        if broken.any():
+            logger.error("uncgrasp: no grasp, %s", next(r for r, bad in zip(reasons, broken.tolist(), strict=True) if bad))
+        self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
+                               "reason": reasons}
         return action
+
+    @staticmethod
+    def _no_grasp_reason(mask: Tensor, finite: Tensor, candidates: Tensor) -> str:
+        valid = int(mask.sum())
+        if valid == 0:
+            return "no pixel with valid depth in the height map"
+        bad = int((mask & ~finite).sum())
+        if bad:
+            return (f"the network's output is not finite (NaN or inf) at {bad} of the {valid} valid pixels: "
+                    f"the checkpoint or the inputs are broken, no grasp is trusted")
+        if not candidates.any():
+            return f"every one of the {valid} valid pixels was refused by the cell in this episode"
+        return "the chosen pixel is not a candidate"
+
+    def exclude_pixel(self, pixel, sample: int = 0) -> None:
+        """Never choose `pixel` (row, col) again for batch sample `sample` until `reset()`: a grasp
+        the cell refused moves nothing, so the same observation would ask for it again."""
+        r, c = (int(v) for v in torch.as_tensor(pixel).reshape(-1)[:2].tolist())
+        if r >= 0 and c >= 0:
+            self._excluded.setdefault(int(sample), set()).add((r, c))
+
+    def _excluded_mask(self, B: int, H: int, W: int, device) -> Tensor:
+        excluded = torch.zeros(B, H, W, dtype=torch.bool, device=device)
+        for b, pixels in self._excluded.items():
+            for r, c in pixels:
+                if b < B and r < H and c < W:
+                    excluded[b, r, c] = True
+        return excluded
 
     def _sample_ensemble_action_map(self, mean: Tensor, log_std: Tensor) -> Tensor:
         """One draw (B, 2, H, W) from the ensemble's Gaussian policy: the agents' pre-squash means and
-        standard deviations averaged per pixel, then squashed by max_tilt * tanh."""
+        standard deviations averaged per pixel, then squashed into the cell's tilt cone (`squash_tilt`)."""
         u = mean.mean(dim=1) + log_std.exp().mean(dim=1) * torch.randn_like(mean[:, 0])
-        return self.config.max_tilt * torch.tanh(u)
+        return squash_tilt(u, self.config.max_tilt, dim=1)
 
     # ---------------------------------------------------------------- training
 
@@ -215,17 +330,29 @@ class UncGraspPolicy(PreTrainedPolicy):
                 f"uncgrasp's forward needs dense targets {list(DENSE_KEYS)} or grasp transitions "
                 f"({GRASP_PIXEL!r}, {ACTION!r}, {REWARD!r}); got keys {sorted(batch)}"
             )
-        if has_dense and not has_transitions and self.config.augmentation and self.training:
+        crop = self._dense_crop_size() if has_dense and not has_transitions and self.training else None
+        if crop is None and has_dense and not has_transitions and self.config.augmentation and self.training:
             from lerobot_uncgrasp.policy.augmentation import augment_dense_batch
 
             batch = augment_dense_batch(batch, self.config)
         c = self.config
-        obs, x = self._inputs(batch)
-        B, N = x.shape[0], c.ensemble_size
-        valid = obs[OBS_MASK][:, 0]  # (B, H, W)
-        actor_emb, critic_emb = self.model.encode(x)
-        state_features = self.model.critic_state_features(critic_emb)
-        per_agent = torch.zeros(B, N, device=x.device)  # (B, N): each agent's loss per sample
+        online = has_transitions and not has_dense
+        local = online and c.local_transition_loss
+        device = self.log_temperature.device
+        if local:
+            # Only the executed pixels carry a loss: compute what they need (`_embeddings_at`).
+            obs = self._checked_maps(batch)
+            B = obs[OBS_HEIGHT].shape[0]
+            pixels, executed, reward, attempted = self._transitions(batch, B)
+            actor_at, critic_at = self._embeddings_at(obs, pixels)
+        else:
+            obs, x, batch = self._cropped_dense_inputs(batch, crop) if crop else (*self._inputs(batch), batch)
+            B = x.shape[0]
+            valid = obs[OBS_MASK][:, 0]  # (B, H, W)
+            actor_emb, critic_emb = self.model.encode(x)
+            state_features = self.model.critic_state_features(critic_emb)
+        N = c.ensemble_size
+        per_agent = torch.zeros(B, N, device=device)  # (B, N): each agent's loss per sample
         logs: dict[str, float] = {}
 
         if has_dense:
@@ -239,8 +366,10 @@ class UncGraspPolicy(PreTrainedPolicy):
                 logs["q_error_dense"] = _masked_mean((self._critic_q(out) - target_q.unsqueeze(1)).abs(), target_mask.unsqueeze(1)).mean().item()
 
         if has_transitions:
-            pixels, executed, reward, attempted = self._transitions(batch, B)
-            out_at = self.model.critic_at(critic_emb, pixels, executed)  # (B, N, O)
+            if not local:
+                pixels, executed, reward, attempted = self._transitions(batch, B)
+            out_at = (self.model.critic_on_embedding(critic_at, executed) if local
+                      else self.model.critic_at(critic_emb, pixels, executed))  # (B, N, O)
             critic_grasp = self._critic_pixel_loss(out_at, reward[:, None]) * attempted[:, None]  # (B, N)
             per_agent = per_agent + critic_grasp
             n = attempted.sum().clamp_min(1.0)
@@ -251,21 +380,24 @@ class UncGraspPolicy(PreTrainedPolicy):
         # dense data at every valid pixel; on grasp transitions only at the executed pixel, the
         # paper's online objective: elsewhere the critic has seen no outcome, and an actor chasing
         # its untrained slope in (alpha, beta) would tilt every pixel away from the surface normals.
-        online = has_transitions and not has_dense
-        mean, log_std = self._actor_maps(actor_emb)  # (B, N, 2, H, W)
-        if online:
-            mean, log_std = gather_pixels(mean, pixels), gather_pixels(log_std, pixels)  # (B, N, 2)
+        if local:
+            mean, log_std = self._bounded_log_std(*self.model.actor_at(actor_at))  # (B, N, 2)
+        else:
+            mean, log_std = self._actor_maps(actor_emb)  # (B, N, 2, H, W)
+            if online:
+                mean, log_std = gather_pixels(mean, pixels), gather_pixels(log_std, pixels)  # (B, N, 2)
         if c.exploration == "sac":
             u = mean + log_std.exp() * torch.randn_like(mean)
-            squashed = torch.tanh(u)
-            action = c.max_tilt * squashed
+            action = squash_tilt(u, c.max_tilt)
             gaussian = -0.5 * ((u - mean) / log_std.exp()).square() - log_std - 0.5 * math.log(2 * math.pi)
-            log_pi = (gaussian - torch.log(c.max_tilt * (1 - squashed.square()) + 1e-6)).sum(dim=2)  # (B, N[, H, W])
+            log_pi = gaussian.sum(dim=2) - squash_tilt_log_det(u, c.max_tilt)  # (B, N[, H, W])
         else:
-            action = c.max_tilt * torch.tanh(mean)
+            action = squash_tilt(mean, c.max_tilt)
             log_pi = None
         if online:
-            q_actor = self._critic_q(self.model.critic_at(critic_emb.detach(), pixels, action, detach_weights=True))
+            q_actor = self._critic_q(
+                self.model.critic_on_embedding(critic_at.detach(), action, detach_weights=True) if local
+                else self.model.critic_at(critic_emb.detach(), pixels, action, detach_weights=True))
             temperature = self.log_temperature.exp().detach()[None, :]
             valid_n = attempted[:, None]  # (B, 1): one pixel per sample
         else:
@@ -289,11 +421,11 @@ class UncGraspPolicy(PreTrainedPolicy):
                 temp_loss = reduce(-log_temperature * (log_pi.detach() + target_entropy))
                 per_agent = per_agent + temp_loss
         if has_dense and c.bc_weight > 0:
-            bc = _masked_mean((c.max_tilt * torch.tanh(mean) - target_action.unsqueeze(1)).square().sum(dim=2), target_mask.unsqueeze(1))
+            bc = _masked_mean((squash_tilt(mean, c.max_tilt) - target_action.unsqueeze(1)).square().sum(dim=2), target_mask.unsqueeze(1))
             per_agent = per_agent + c.bc_weight * bc
             logs["bc_loss"] = bc.mean().item()
 
-        weights = self._bootstrap_weights(batch, B, x.device)
+        weights = self._bootstrap_weights(batch, B, device)
         if reduction == "none":
             loss = (weights * per_agent).sum(dim=1) / N
         elif reduction == "mean":
@@ -315,8 +447,36 @@ class UncGraspPolicy(PreTrainedPolicy):
         taus = self.quantile_taus.reshape(1, 1, -1, *([1] * (out.ndim - 3)))
         return ((taus - (u.detach() < 0).float()).abs() * huber / kappa).mean(dim=2)
 
-    def _dense_targets(self, batch, obs) -> tuple[Tensor, Tensor, Tensor]:
+    def _dense_crop_size(self) -> tuple[int, int] | None:
+        """The (rows, cols) of the dense training crops, None for the whole map (no `dense_crop`, or
+        a map not larger than it)."""
+        crop = self.config.dense_crop
+        if crop is None:
+            return None
+        if len(crop) != 2 or min(int(v) for v in crop) < 1:
+            raise ValueError(f"dense_crop must be [rows, cols] of positive ints (or null), got {crop}")
         H, W = self.config.map_height, self.config.map_width
+        h, w = min(int(crop[0]), H), min(int(crop[1]), W)
+        return None if (h, w) == (H, W) else (h, w)
+
+    def _cropped_dense_inputs(self, batch: dict[str, Tensor], crop: tuple[int, int]):
+        """(obs, network input, batch) on one random `crop` window per sample, augmented if configured
+        (`crop_dense_batch`): the maps are cut with a margin for the normals, which are then exact
+        inside the window, and trimmed to it."""
+        from lerobot_uncgrasp.policy.augmentation import crop_dense_batch
+
+        obs = self._checked_maps(batch)
+        m = normals_radius(self.config.normals_smoothing)
+        device = obs[OBS_HEIGHT].device
+        cropped = crop_dense_batch({**{k: batch[k].to(device) for k in DENSE_KEYS}, **obs}, crop, m, self.config,
+                                   augment=self.config.augmentation)
+        x = self._network_input(cropped[OBS_COLOR], cropped[OBS_HEIGHT], cropped[OBS_MASK])
+        h, w = crop
+        obs = {k: cropped[k][..., m:m + h, m:m + w] for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)}
+        return obs, x[..., m:m + h, m:m + w], {**batch, **{k: cropped[k] for k in DENSE_KEYS}}
+
+    def _dense_targets(self, batch, obs) -> tuple[Tensor, Tensor, Tensor]:
+        H, W = obs[OBS_MASK].shape[-2:]  # the map's size, or a training crop's
         device = obs[OBS_MASK].device
         target_q = _as_maps(batch[TARGET_Q], (H, W), TARGET_Q).to(device)
         target_action = batch[TARGET_ACTION].float().to(device)

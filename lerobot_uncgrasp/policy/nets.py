@@ -102,19 +102,111 @@ class EnsembleTrunk(nn.Module):
         # up[i] brings level i+1 to level i: project coarse (1x1), upsample, add projected skip (1x1).
         self.up_coarse = nn.ModuleList(EnsembleConv2d(E, b, a, 1) for a, b in zip(channels[:-1], channels[1:], strict=True))
         self.up_skip = nn.ModuleList(EnsembleConv2d(E, a, a, 1) for a in channels[:-1])
+        # The encoder's 3x3 convolutions run channels-last: oneDNN's kernels (the strided and grouped
+        # ones above all, forward and backward) are 1.3-2.5x faster in that layout on this CPU. The 1x1
+        # layers stay channels-first, where the batched matrix product is fastest (benchmarks/bench_train.py).
+        self.channels_last = True
+
+    @property
+    def stride(self) -> int:
+        """The coarsest level's stride: a crop must start on a multiple of it to see the same grid."""
+        s = 1
+        for down in self.down:
+            s *= down.stride
+        return s
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        skips, h = self._encode(x)
+        return self._decode(skips, h, levels_down_to=0)
+
+    def forward_at(self, x: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
+        """The embeddings at one pixel per sample, (B, E, C), pixels (B, 2) long (row, col) of x:
+        equal to `forward(x)` gathered there, but the full-resolution decoder level runs at those
+        pixels only (its bilinear upsampling evaluated in closed form), not on the whole map."""
+        skips, h = self._encode(x)
+        B, E, C = x.shape[0], self.members, self.out_channels
+        if not self.down:
+            return gather_pixels(h, pixels).reshape(B, E, C)
+        h = self._decode(skips, h, levels_down_to=1)
+        coarse = bilinear_at(self.up_coarse[0](h), pixels, tuple(x.shape[-2:])).reshape(B, E, C)
+        skip = gather_pixels(skips[0], pixels).reshape(B, E, C)
+        return F.relu(coarse + self.up_skip[0].pointwise(skip))
+
+    def _encode(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
         # In-place ReLUs on fresh sums and conv outputs: the network is memory-bound on CPU.
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         skips = [F.relu(self.stem(x), inplace=True)]
         for down in self.down:
             skips.append(F.relu(down(skips[-1]), inplace=True))
         h = skips[-1]
         for conv_a, conv_b in self.blocks:
             h = F.relu(h + conv_b(F.relu(conv_a(h), inplace=True)), inplace=True)
-        for level in range(len(self.down) - 1, -1, -1):
-            skip = skips[level]
+        return skips, h.contiguous()
+
+    def _decode(self, skips: list[torch.Tensor], h: torch.Tensor, levels_down_to: int) -> torch.Tensor:
+        for level in range(len(self.down) - 1, levels_down_to - 1, -1):
+            skip = skips[level].contiguous()  # channels-first for the 1x1 layers (a no-op if it is)
             h = F.relu(_upsample(self.up_coarse[level](h), skip.shape[-2:]) + self.up_skip[level](skip), inplace=True)
         return h
+
+    def receptive_field_radius(self) -> int:
+        """How far (in input cells, along rows or columns) an output cell of `forward` can see:
+        walked back through this trunk's layers (their kernels and strides, the bilinear
+        upsampling's two taps, both branches of every skip), taking the worst output offset on
+        the coarsest grid. An input cell farther away never changes that output."""
+        radius = 0
+        for p in range(self.stride):
+            lo, hi = self._input_interval(p, p)
+            radius = max(radius, p - lo, hi - p)
+        return radius
+
+    def _input_interval(self, lo: int, hi: int) -> tuple[int, int]:
+        """Input cells [lo', hi'] (on an unbounded grid) that outputs [lo, hi] depend on."""
+
+        def conv_back(layer: EnsembleConv2d, a: int, b: int) -> tuple[int, int]:
+            r = layer.kernel // 2
+            return layer.stride * a - r, layer.stride * b + r
+
+        def upsample_back(a: int, b: int, factor: int) -> tuple[int, int]:
+            # align_corners=False reads source floor((x + 0.5) / f - 0.5) and the next one.
+            return math.floor((a + 0.5) / factor - 0.5), math.floor((b + 0.5) / factor - 0.5) + 1
+
+        def hull(*intervals):
+            return min(i[0] for i in intervals), max(i[1] for i in intervals)
+
+        levels = len(self.down)
+        need_skip: list[tuple[int, int] | None] = [None] * (levels + 1)  # on each encoder output
+        need = (lo, hi)  # on the decoder output of the current level
+        for level in range(levels):
+            need_skip[level] = conv_back(self.up_skip[level], *need)
+            need = conv_back(self.up_coarse[level], *upsample_back(*need, self.down[level].stride))
+        for conv_a, conv_b in reversed(self.blocks):
+            need = hull(need, conv_back(conv_a, *conv_back(conv_b, *need)))  # residual: both branches
+        need_skip[levels] = need
+        for level in range(levels - 1, -1, -1):
+            need_skip[level] = hull(need_skip[level], conv_back(self.down[level], *need_skip[level + 1]))
+        return conv_back(self.stem, *need_skip[0])
+
+
+def squash_tilt(u: torch.Tensor, max_tilt: float, dim: int = 2) -> torch.Tensor:
+    """The actor's squash: pre-squash (alpha, beta) `u` (size 2 along `dim`) -> max_tilt * tanh(|u|) * u / |u|.
+
+    Bounds the combined tilt, not each angle: |(alpha, beta)| < max_tilt, and the cup's tilt
+    acos(cos(alpha) cos(beta)) is at most |(alpha, beta)| (the hypotenuse of a right spherical
+    triangle is shorter than the flat one), so every action is within the cell's max_tilt. Squashing
+    each angle to +-max_tilt separately allowed combined tilts up to 0.80 rad for a 0.6 rad cell.
+    Near 0 it is the identity times max_tilt, like the per-angle tanh it replaces."""
+    r = (u.square().sum(dim=dim, keepdim=True) + 1e-12).sqrt()
+    return max_tilt * (torch.tanh(r) / r) * u
+
+
+def squash_tilt_log_det(u: torch.Tensor, max_tilt: float, dim: int = 2) -> torch.Tensor:
+    """log |det d squash_tilt / du| (`dim` reduced), for the SAC log-likelihood of squashed actions.
+    A radial map g(r) u / r in 2-D has determinant g'(r) g(r) / r."""
+    r = (u.square().sum(dim=dim) + 1e-12).sqrt()
+    t = torch.tanh(r)
+    return torch.log(max_tilt * (1 - t.square()) + 1e-6) + torch.log(max_tilt * t / r + 1e-6)
 
 
 def action_features(action: torch.Tensor, max_tilt: float) -> torch.Tensor:
@@ -162,6 +254,19 @@ class EnsembleConvSAC(nn.Module):
     def encode(self, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.actor_trunk(inputs), self.critic_trunk(inputs)
 
+    def encode_at(self, inputs: torch.Tensor, pixels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actor, critic) embeddings at one pixel per sample, each (B, N, C): `encode` gathered at
+        `pixels` (B, 2), without decoding the full-resolution level everywhere."""
+        return self.actor_trunk.forward_at(inputs, pixels), self.critic_trunk.forward_at(inputs, pixels)
+
+    def receptive_field_radius(self) -> int:
+        """The larger trunk's receptive-field radius in input cells (see EnsembleTrunk); the heads are 1x1."""
+        return max(self.actor_trunk.receptive_field_radius(), self.critic_trunk.receptive_field_radius())
+
+    @property
+    def stride(self) -> int:
+        return max(self.actor_trunk.stride, self.critic_trunk.stride)
+
     def actor_parameters(self) -> list[nn.Parameter]:
         return [*self.actor_trunk.parameters(), *self.actor_hidden.parameters(), *self.actor_out.parameters()]
 
@@ -173,6 +278,12 @@ class EnsembleConvSAC(nn.Module):
         B, _, H, W = actor_emb.shape
         out = self.actor_out(F.relu(self.actor_hidden(actor_emb), inplace=True)).reshape(B, self.ensemble_size, 4, H, W)
         return out[:, :, :2], out[:, :, 2:]
+
+    def actor_at(self, actor_emb_at: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """`actor` on gathered embeddings (B, N, C): pre-squash mean and log-std, each (B, N, 2)."""
+        out = self.actor_out.pointwise(F.relu(self.actor_hidden.pointwise(actor_emb_at)))
+        # Contiguous, as the full path's gathered maps are: randn_like then draws the same noise.
+        return out[..., :2].contiguous(), out[..., 2:].contiguous()
 
     def critic_state_features(self, critic_emb: torch.Tensor) -> torch.Tensor:
         """The action-independent part of the critic's first layer, (B, N*hidden, H, W): compute it
@@ -193,9 +304,13 @@ class EnsembleConvSAC(nn.Module):
         """Critic outputs (B, N, O) at one pixel per sample, pixels (B, 2) long (row, col), for
         actions (B, 2) (the same action for every agent) or (B, N, 2) (one per agent).
         `detach_weights` blocks gradients into the critic (actor loss)."""
-        B, _, H, W = critic_emb.shape
-        N = self.ensemble_size
-        emb = gather_pixels(critic_emb, pixels).reshape(B, N, self.embedding_channels)
+        B = critic_emb.shape[0]
+        emb = gather_pixels(critic_emb, pixels).reshape(B, self.ensemble_size, self.embedding_channels)
+        return self.critic_on_embedding(emb, action, detach_weights)
+
+    def critic_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """`critic_at` on embeddings already gathered at the pixels, (B, N, C) -> (B, N, O)."""
+        B, N = emb.shape[0], self.ensemble_size
         action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
         feats = action_features(action, self.max_tilt)
         h = F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
@@ -206,10 +321,64 @@ class EnsembleConvSAC(nn.Module):
 def gather_pixels(maps: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
     """The values of maps (B, C, H, W) (or (B, ..., H, W)) at one pixel per sample, pixels (B, 2)
     long (row, col) -> (B, C) (or (B, ...))."""
-    B, H, W = maps.shape[0], maps.shape[-2], maps.shape[-1]
-    flat = maps.reshape(B, -1, H * W)
-    index = (pixels[:, 0] * W + pixels[:, 1]).long()[:, None, None].expand(B, flat.shape[1], 1)
-    return flat.gather(2, index).reshape(maps.shape[:-2])
+    pixels = pixels.long()
+    # Advanced indexing reads only the B pixels, in any memory layout (a channels-last map too).
+    return maps[torch.arange(maps.shape[0], device=maps.device), ..., pixels[:, 0], pixels[:, 1]]
+
+
+def crop_window(size: int, centres: torch.Tensor, radius: int, stride: int) -> tuple[int, torch.Tensor]:
+    """Along one axis of `size` cells: the length n and the per-sample starts (B,) of windows that
+    hold every cell within `radius` of `centres` (B,), start on multiples of `stride` (so a strided
+    network sees the same grid as on the full axis) and stay inside the axis. n = size (start 0)
+    when such a window would not be shorter, or when size is not a multiple of stride."""
+    n = -(-(2 * radius + stride) // stride) * stride  # covers the worst misalignment of the centre
+    if n >= size or size % stride:
+        return size, torch.zeros_like(centres)
+    start = torch.div(centres - radius, stride, rounding_mode="floor") * stride
+    return n, start.clamp(0, size - n)
+
+
+def receptive_crops(maps: list[torch.Tensor], pixels: torch.Tensor, radius: int, stride: int
+                    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Crops of maps [(B, C_i, H, W)] around one pixel per sample (B, 2) (row, col) that hold
+    everything within `radius` cells of it (see `crop_window`), and the pixels in crop coordinates.
+    A fully convolutional network whose receptive-field radius is at most `radius` computes the
+    same output at the pixel from the crop as from the full map (zero padding is the same at the
+    map's own border, and the crop's other borders are out of reach)."""
+    H, W = maps[0].shape[-2:]
+    pixels = pixels.long()
+    h, top = crop_window(H, pixels[:, 0], radius, stride)
+    w, left = crop_window(W, pixels[:, 1], radius, stride)
+    if (h, w) == (H, W):
+        return list(maps), pixels
+    rows = (top[:, None] + torch.arange(h, device=pixels.device))[:, :, None]  # (B, h, 1)
+    cols = (left[:, None] + torch.arange(w, device=pixels.device))[:, None, :]  # (B, 1, w)
+    b = torch.arange(len(pixels), device=pixels.device)[:, None, None]
+    crops = [m[b, :, rows, cols].permute(0, 3, 1, 2) for m in maps]  # advanced indexing puts C last
+    return crops, pixels - torch.stack([top, left], dim=1)
+
+
+def bilinear_at(maps: torch.Tensor, pixels: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """`F.interpolate(maps, size, mode="bilinear", align_corners=False)` evaluated at one output
+    pixel per sample only: maps (B, C, h, w), pixels (B, 2) long on the (H, W) = size grid -> (B, C).
+    The source coordinates follow PyTorch's rule (scale in/out, clamped at 0)."""
+    B, C, h, w = maps.shape
+    flat = maps.reshape(B, C, h * w)
+
+    def taps(dst: torch.Tensor, n_in: int, n_out: int):
+        src = ((dst.to(torch.float32) + 0.5) * (n_in / n_out) - 0.5).clamp_min(0.0)
+        i0 = src.floor().long().clamp_max(n_in - 1)
+        i1 = (i0 + 1).clamp_max(n_in - 1)
+        frac = (src - i0.to(torch.float32)).to(maps.dtype)[:, None]
+        return i0, i1, 1.0 - frac, frac
+
+    r0, r1, wr0, wr1 = taps(pixels[:, 0], h, size[0])
+    c0, c1, wc0, wc1 = taps(pixels[:, 1], w, size[1])
+
+    def at(r: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        return flat.gather(2, (r * w + c)[:, None, None].expand(B, C, 1))[..., 0]
+
+    return wr0 * (wc0 * at(r0, c0) + wc1 * at(r0, c1)) + wr1 * (wc0 * at(r1, c0) + wc1 * at(r1, c1))
 
 
 def _conv(layer: EnsembleConv2d, x: torch.Tensor, detach_weights: bool) -> torch.Tensor:

@@ -29,3 +29,6 @@ GRASP_Q = "grasp.q"  # (1,) float32: predicted Q at the executed pixel
 GRASP_UNCERTAINTY = "grasp.uncertainty"  # (1,) float32: the uncertainty UCB used there
 REWARD = "next.reward"  # (1,) float32: 1 success, 0 failure
 DONE = "next.done"  # (1,) bool
+
+# The scene a frame was taken in (pretraining datasets and grasp episodes alike).
+SCENE_SEED = "scene.seed"  # (1,) int64: the seed the twin built the bin from (-1 unknown, e.g. a real bin)

@@ -3,7 +3,8 @@
 Static (ast over lerobot_uncgrasp/** and lerobot_policy_uncgrasp/**), so it sees what a run may never
 reach. Every import counts, the ones inside functions and under TYPE_CHECKING too: a lazy import
 only postpones a cycle (module A needs B and B needs A is still one tangle, and the order in which
-they are first imported then decides whether it works). An edge goes to the module an import
+they are first imported then decides whether it works). Not counted: an `if __name__ == "__main__":`
+block, which runs only when the file is the program (module `__main__`). An edge goes to the module an import
 names (`import a.b`, `from a.b import c`, and `a.b.c` when `c` is a submodule); the implicit
 import of a module's own parent packages is not an edge, since Python runs a package's
 `__init__` before any of its modules whatever they import and none of them reads names from it.
@@ -29,10 +30,29 @@ def project_modules() -> dict[str, tuple[Path, bool]]:
     return modules
 
 
+def _is_main_block(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    return (
+        isinstance(node, ast.If)
+        and isinstance(test, ast.Compare)
+        and ast.unparse(test).replace("'", '"') in ('__name__ == "__main__"', '"__main__" == __name__')
+    )
+
+
+def _walk_without_main_blocks(tree: ast.AST):
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        stack.extend(child for child in ast.iter_child_nodes(node) if not _is_main_block(child))
+
+
 def imported_names(module: str, is_package: bool, tree: ast.AST) -> list[tuple[str, list[str], int]]:
-    """(module named, names imported from it, line) for every import statement anywhere in `tree`."""
+    """(module named, names imported from it, line) for every import statement anywhere in `tree`
+    but under `if __name__ == "__main__":`, which runs only when the file is the program (as the
+    module `__main__`), never when the module is imported."""
     out = []
-    for node in ast.walk(tree):
+    for node in _walk_without_main_blocks(tree):
         if isinstance(node, ast.Import):
             out.extend((alias.name, [], node.lineno) for alias in node.names)
         elif isinstance(node, ast.ImportFrom):

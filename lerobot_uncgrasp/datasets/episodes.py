@@ -17,7 +17,8 @@ executed action, the outcome and what the policy thought of it:
     grasp.policy_step          (1,) int64             learner step of the weights that decided
     grasp.error                (1,) bool              the attempt raised (counted as a failure)
     grasp.objects_remaining    (1,) int64             objects left in the bin after the attempt
-    episode.scene_seed         (1,) int64             the seed that built the bin (-1 unknown)
+    scene.seed                 (1,) int64             the seed that built the bin (-1 unknown; datasets
+                                                      written before it was named so hold episode.scene_seed)
   optional, with `camera_shape=(h, w)`:
     observation.images.camera_color (h, w, 3) image, observation.camera_depth (h, w) float32 metres
 
@@ -57,6 +58,7 @@ from lerobot_uncgrasp.constants import (
     RAW_COLOR,
     RAW_DEPTH,
     REWARD,
+    SCENE_SEED,
 )
 from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
 from lerobot_uncgrasp.perception.topdown import TopDownMaps
@@ -68,7 +70,7 @@ GRASP_EXPLORE = "grasp.explore"
 GRASP_POLICY_STEP = "grasp.policy_step"
 GRASP_ERROR = "grasp.error"
 GRASP_OBJECTS_REMAINING = "grasp.objects_remaining"
-SCENE_SEED = "episode.scene_seed"
+LEGACY_SCENE_SEED = "episode.scene_seed"  # SCENE_SEED's name in grasp episodes recorded before; still read and resumed
 
 EPISODE_FPS = 1  # one attempt per "second": LeRobot needs an fps; timestamps are attempt indices
 DEFAULT_TASK = "pick the objects out of the bin"
@@ -201,7 +203,9 @@ class GraspAttempt:
             GRASP_POLICY_STEP: np.array([int(self.policy_step)], dtype=np.int64),
             GRASP_ERROR: np.array([bool(self.error)]),
             GRASP_OBJECTS_REMAINING: np.array([int(self.objects_remaining)], dtype=np.int64),
-            SCENE_SEED: np.array([int(self.scene_seed)], dtype=np.int64),
+            SCENE_SEED if SCENE_SEED in features or LEGACY_SCENE_SEED not in features else LEGACY_SCENE_SEED: np.array(
+                [int(self.scene_seed)], dtype=np.int64
+            ),
             "task": self.task,
         }
         if RAW_COLOR in features:
@@ -432,34 +436,41 @@ def load_grasp_attempts(root: str | Path) -> list[GraspAttempt]:
 
 
 def read_attempts(writer: GraspEpisodeWriter) -> list[GraspAttempt]:
-    """Every attempt a writer holds: its committed dataset, then its bin in flight."""
+    """Every attempt a writer holds: its committed dataset, then its bin in flight.
+
+    The committed maps are read as stored (color the uint8 PNG (H, W, 3), height and mask (1, H, W)),
+    not as LeRobot's float (3, H, W) items, so they come back exactly and without a layout round trip."""
     attempts = []
     if writer.num_episodes:
-        import torch
-
         ds = writer.open_dataset()
-        table = ds.hf_dataset.with_format(None)
+        table = ds.hf_dataset.with_format("numpy")[:]
+        n = len(table[ACTION])
         tasks = ds.meta.tasks.index.tolist() if hasattr(ds.meta.tasks, "index") else None
-        for i in range(len(ds)):
-            row = ds[i]
-            color = (row[OBS_COLOR].permute(1, 2, 0) * 255.0).round().clamp(0, 255).to(torch.uint8).numpy()
-            task_idx = int(table[i]["task_index"])
+
+        def column(key: str) -> np.ndarray:  # a (1,)-shaped feature, one value per frame
+            return np.asarray(table[key]).reshape(n, -1)[:, 0]
+
+        reward, done, q, uncertainty = column(REWARD), column(DONE), column(GRASP_Q), column(GRASP_UNCERTAINTY)
+        ucb_ratio, explore, step, error = (column(k) for k in (GRASP_UCB_RATIO, GRASP_EXPLORE, GRASP_POLICY_STEP, GRASP_ERROR))
+        remaining, task_index = column(GRASP_OBJECTS_REMAINING), column("task_index")
+        seed = column(SCENE_SEED if SCENE_SEED in table else LEGACY_SCENE_SEED)
+        for i in range(n):
             attempts.append(
                 GraspAttempt(
-                    maps=TopDownMaps(color=color, height=row[OBS_HEIGHT][0].numpy(), mask=row[OBS_MASK][0].numpy() > 0.5),
-                    action=row[ACTION].numpy(),
-                    success=bool(row[REWARD].item() > 0.5),
-                    pixel=row[GRASP_PIXEL].numpy(),
-                    q=float(row[GRASP_Q].item()),
-                    uncertainty=float(row[GRASP_UNCERTAINTY].item()),
-                    ucb_ratio=float(row[GRASP_UCB_RATIO].item()),
-                    explore=bool(row[GRASP_EXPLORE].item()),
-                    policy_step=int(row[GRASP_POLICY_STEP].item()),
-                    error=bool(row[GRASP_ERROR].item()),
-                    objects_remaining=int(row[GRASP_OBJECTS_REMAINING].item()),
-                    done=bool(row[DONE].item()),
-                    scene_seed=int(row[SCENE_SEED].item()),
-                    task=tasks[task_idx] if tasks is not None else DEFAULT_TASK,
+                    maps=TopDownMaps(color=table[OBS_COLOR][i], height=table[OBS_HEIGHT][i, 0], mask=table[OBS_MASK][i, 0] > 0.5),
+                    action=table[ACTION][i],
+                    success=bool(reward[i] > 0.5),
+                    pixel=table[GRASP_PIXEL][i],
+                    q=float(q[i]),
+                    uncertainty=float(uncertainty[i]),
+                    ucb_ratio=float(ucb_ratio[i]),
+                    explore=bool(explore[i]),
+                    policy_step=int(step[i]),
+                    error=bool(error[i]),
+                    objects_remaining=int(remaining[i]),
+                    done=bool(done[i]),
+                    scene_seed=int(seed[i]),
+                    task=tasks[int(task_index[i])] if tasks is not None else DEFAULT_TASK,
                 )
             )
     attempts.extend(writer.pending_attempts)

@@ -29,6 +29,7 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     RAW_COLOR,
     RAW_DEPTH,
+    SCENE_SEED,
     TARGET_ACTION,
     TARGET_MASK,
     TARGET_Q,
@@ -41,7 +42,6 @@ from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
 logger = logging.getLogger(__name__)
 
 SCENE_INDEX = "scene.index"  # (1,) int64: i, the episode index
-SCENE_SEED = "scene.seed"  # (1,) int64: the seed the twin built the bin from
 SCENE_NUM_OBJECTS = "scene.num_objects"  # (1,) int64: objects in the bin after settling
 TASK = "pick the objects out of the bin"
 CELL_METADATA = "meta/uncgrasp_cell.json"  # the cell as recorded (lerobot_uncgrasp.hub.cards reads it)
@@ -299,7 +299,7 @@ def make_dataset(cfg: MakeDatasetConfig, source: SceneSource | None = None) -> P
         if own_source and hasattr(source, "close"):
             source.close()
     if cfg.push_to_hub:
-        push_dataset(root, cfg)
+        push_pretrain_dataset(root, cfg)
     return root
 
 
@@ -387,8 +387,9 @@ Train: `lerobot-train --config_path=configs/offline_mv.json --dataset.repo_id={r
     return card + details
 
 
-def push_dataset(root: Path, cfg: MakeDatasetConfig) -> None:
-    """Publish the dataset and then its card (LeRobot's push writes its own card first)."""
+def push_pretrain_dataset(root: Path, cfg: MakeDatasetConfig) -> None:
+    """Publish the pretraining dataset and then its card (LeRobot's push writes its own card first).
+    (`lerobot_uncgrasp.hub.push_dataset` publishes a grasp-episode dataset.)"""
     from huggingface_hub import DatasetCard
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

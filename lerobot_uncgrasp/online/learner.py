@@ -19,6 +19,13 @@ from lerobot_uncgrasp.online.policies import build_agent, build_ensemble, cpu_st
 logger = logging.getLogger(__name__)
 
 
+def replay_batch_to_tensors(batch: dict) -> dict:
+    """A `Replay.sample` batch as tensors for the preprocessor. The maps are already in the policy's
+    layout; color stays uint8 (the preprocessor scales it, `color_to_unit`). Copies: Ray hands out
+    read-only arrays."""
+    return {k: torch.from_numpy(np.array(v)) for k, v in batch.items()}
+
+
 class Learner:
     def __init__(
         self,
@@ -73,9 +80,7 @@ class Learner:
         self.last_info: dict = {}
 
     def _transition_batch(self, batch: dict) -> dict:
-        out = {k: torch.from_numpy(np.array(v)) for k, v in batch.items()}  # Ray hands out read-only arrays
-        out[OBS_COLOR] = out[OBS_COLOR].float().div_(255.0)
-        return out
+        return replay_batch_to_tensors(batch)
 
     def _offline_batch(self) -> dict:
         idx = torch.from_numpy(self.rng.integers(0, len(self.offline[OBS_COLOR]), size=self.batch_size))

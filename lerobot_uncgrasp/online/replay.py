@@ -81,9 +81,10 @@ class Replay:
     # -- writing ---------------------------------------------------------------------------
 
     def _append(self, a: GraspAttempt) -> None:
-        self._color.append(np.ascontiguousarray(a.maps.color.transpose(2, 0, 1)))  # (3, H, W) uint8
-        self._height.append(a.maps.height.astype(np.float32)[None])
-        self._mask.append(a.maps.mask.astype(np.float32)[None])
+        maps = a.maps.policy_arrays()  # the grasp's one conversion (the actor's decision made it already)
+        self._color.append(maps[OBS_COLOR])  # (3, H, W) uint8
+        self._height.append(maps[OBS_HEIGHT])  # (1, H, W) float32
+        self._mask.append(maps[OBS_MASK])
         self._action.append(np.asarray(a.action, dtype=np.float32))
         self._pixel.append(np.asarray(a.pixel, dtype=np.int64))
         self._reward.append(np.float32(1.0 if a.success else 0.0))

@@ -5,6 +5,17 @@ call these functions.
 """
 
 from lerobot_uncgrasp.perception.normals import normals_from_height
-from lerobot_uncgrasp.perception.topdown import TopDownMaps, camera_rays, depth_to_points, project_to_grid, valid_depth
+from lerobot_uncgrasp.perception.topdown import (
+    COLOR_LEVELS,
+    TopDownMaps,
+    camera_rays,
+    color_to_unit,
+    depth_to_points,
+    project_to_grid,
+    valid_depth,
+)
 
-__all__ = ["TopDownMaps", "camera_rays", "depth_to_points", "normals_from_height", "project_to_grid", "valid_depth"]
+__all__ = [
+    "COLOR_LEVELS", "TopDownMaps", "camera_rays", "color_to_unit", "depth_to_points", "normals_from_height", "project_to_grid",
+    "valid_depth",
+]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -11,15 +11,29 @@ from lerobot_uncgrasp.cell.spec import CameraSpec
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
 
+COLOR_LEVELS = 255.0  # a uint8 colour channel's full scale
+
+
+def color_to_unit(color: torch.Tensor) -> torch.Tensor:
+    """Colour as the policy reads it, float in [0, 1]: uint8 levels are divided by COLOR_LEVELS, a
+    float colour is taken as already scaled. The one place the maps' colour is scaled."""
+    if color.dtype == torch.uint8:
+        return color.float().div_(COLOR_LEVELS)
+    return color.float()
+
 
 @dataclass
 class TopDownMaps:
     """Top-down maps of one scene. color (H, W, 3) uint8, height (H, W) float32 metres above the
-    floor (0 where invalid), mask (H, W) bool: True where at least one valid depth point fell."""
+    floor (0 where invalid), mask (H, W) bool: True where at least one valid depth point fell.
+
+    Treated as immutable: `policy_arrays()` converts them into the policy's layout once and keeps
+    the result (it travels with the maps when they are pickled, e.g. to the online replay)."""
 
     color: np.ndarray
     height: np.ndarray
     mask: np.ndarray
+    _policy_layout: dict[str, np.ndarray] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         H, W = self.height.shape
@@ -28,12 +42,22 @@ class TopDownMaps:
                 f"Inconsistent top-down maps: color {self.color.shape}, height {self.height.shape}, mask {self.mask.shape}"
             )
 
+    def policy_arrays(self) -> dict[str, np.ndarray]:
+        """The maps in the policy's layout (`to_policy_layout`), converted on the first call only and
+        shared, read-only, by every later caller."""
+        if self._policy_layout is None:
+            self._policy_layout = to_policy_layout(self)
+        return self._policy_layout
+
     def to_policy_batch(self, device: str | torch.device = "cpu") -> dict[str, torch.Tensor]:
-        """A batch of one, in the policy's feature keys and layouts (see constants.py)."""
+        """A batch of one, in the policy's feature keys and layouts (see constants.py): color
+        (1, 3, H, W) float in [0, 1], height and mask (1, 1, H, W); fresh tensors (the arrays of
+        `policy_arrays()` stay untouched)."""
+        arrays = self.policy_arrays()
         return {
-            OBS_COLOR: torch.from_numpy(self.color).permute(2, 0, 1).float().div(255.0).unsqueeze(0).to(device),
-            OBS_HEIGHT: torch.from_numpy(self.height).float()[None, None].to(device),
-            OBS_MASK: torch.from_numpy(self.mask).float()[None, None].to(device),
+            OBS_COLOR: color_to_unit(torch.tensor(arrays[OBS_COLOR])[None]).to(device),
+            OBS_HEIGHT: torch.tensor(arrays[OBS_HEIGHT])[None].to(device),
+            OBS_MASK: torch.tensor(arrays[OBS_MASK])[None].to(device),
         }
 
     def to_env_state(self) -> np.ndarray:
@@ -48,6 +72,20 @@ class TopDownMaps:
             raise ValueError(f"environment_state has {env_state.shape[-1]} values, expected 2*{height}*{width}")
         maps = env_state.reshape(-1, 2, height, width)
         return maps[:, :1], maps[:, 1:]
+
+
+def to_policy_layout(maps: TopDownMaps) -> dict[str, np.ndarray]:
+    """The one conversion of top-down maps into the policy's layout (constants.py): color (3, H, W)
+    uint8 (scaled to [0, 1] only as the policy reads it, `color_to_unit`), height and mask
+    (1, H, W) float32; read-only copies. Call `maps.policy_arrays()`, which does this once per maps."""
+    layout = {
+        OBS_COLOR: np.ascontiguousarray(np.asarray(maps.color, dtype=np.uint8).transpose(2, 0, 1)),
+        OBS_HEIGHT: np.asarray(maps.height, dtype=np.float32).reshape(1, *maps.height.shape).copy(),
+        OBS_MASK: np.asarray(maps.mask, dtype=np.float32).reshape(1, *maps.mask.shape).copy(),
+    }
+    for array in layout.values():
+        array.flags.writeable = False
+    return layout
 
 
 _RAY_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}

@@ -36,6 +36,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
+from lerobot_uncgrasp.perception.topdown import color_to_unit
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 
 BOOTSTRAP_WEIGHTS = "bootstrap.weights"  # optional (B, N) per-agent sample weights
@@ -78,7 +79,7 @@ def sanitize_maps(observation: dict[str, Any], height: int, width: int) -> dict[
         color = color.unsqueeze(0)
     if color.ndim != 4 or tuple(color.shape[1:]) != (3, height, width):
         raise ValueError(f"{OBS_COLOR} must be (B, 3, {height}, {width}), got {tuple(observation[OBS_COLOR].shape)}")
-    color = color.float().div(255.0) if color.dtype == torch.uint8 else color.float()
+    color = color_to_unit(color)
     out[OBS_COLOR] = torch.nan_to_num(color, nan=0.0, posinf=1.0, neginf=0.0)
 
     maps = {}
@@ -100,6 +101,34 @@ def sanitize_maps(observation: dict[str, Any], height: int, width: int) -> dict[
     out[OBS_HEIGHT] = torch.where(valid, h, torch.zeros_like(h))
     out[OBS_MASK] = valid.float()
     return out
+
+
+def check_policy_maps(observation: dict[str, Any], height: int, width: int) -> None:
+    """The policy's input contract, as `sanitize_maps` (the preprocessor) leaves it: color
+    (B, 3, H, W) float, height and mask (B, 1, H, W) float. Checks the keys, types and shapes only,
+    so the maps are cleaned once, by the preprocessor; a wrong input raises a ValueError naming the key."""
+    for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK):
+        if key not in observation:
+            raise ValueError(f"uncgrasp needs {key!r} in the observation; got keys {sorted(observation)}")
+        value = observation[key]
+        if not isinstance(value, torch.Tensor):
+            raise ValueError(f"{key} must be a torch.Tensor, got {type(value).__name__}")
+        channels = 3 if key == OBS_COLOR else 1
+        if value.ndim != 4 or tuple(value.shape[1:]) != (channels, height, width):
+            raise ValueError(
+                f"{key} must be (B, {channels}, {height}, {width}), got {tuple(value.shape)}: "
+                f"run the observation through the policy's preprocessor (make_uncgrasp_pre_post_processors)"
+            )
+        if not value.is_floating_point():
+            raise ValueError(
+                f"{key} must be float, got {value.dtype}: run the observation through the policy's preprocessor "
+                f"(make_uncgrasp_pre_post_processors), which scales uint8 color to [0, 1]"
+            )
+    sizes = {key: observation[key].shape[0] for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)}
+    if len(set(sizes.values())) != 1:
+        raise ValueError(f"batch sizes differ: {sizes}")
+    if 0 in sizes.values():
+        raise ValueError(f"uncgrasp got an empty batch ({sizes}): give at least one observation")
 
 
 @ProcessorStepRegistry.register(name="uncgrasp_sanitize_maps")

@@ -82,9 +82,11 @@ class GraspCommand:
         return {k: float(v) for k, v in zip(ACTION_NAMES, (self.x, self.y, self.z, self.alpha, self.beta), strict=True)}
 
 
-def check_grasp(cmd: GraspCommand, cell: CellSpec) -> None:
+def check_grasp(cmd: GraspCommand, cell: CellSpec, maps=None, grid=None) -> None:
     """Raise `GraspRefused` unless the grasp point is inside the workspace, its height inside
-    `cell.grasp_z_limits` and its tilt within `cell.max_tilt`."""
+    `cell.grasp_z_limits` and its tilt within `cell.max_tilt`; with the observed `maps`
+    (TopDownMaps on `grid`, default `cell.grid`), also unless the point lies on the observed
+    surface (`check_against_height_map`)."""
     values = (cmd.x, cmd.y, cmd.z, cmd.alpha, cmd.beta)
     if not all(math.isfinite(v) for v in values):
         raise GraspRefused(f"Refused grasp {cmd}: non-finite value")
@@ -102,6 +104,37 @@ def check_grasp(cmd: GraspCommand, cell: CellSpec) -> None:
         raise GraspRefused(
             f"Refused grasp with tilt {math.degrees(tilt):.1f} deg (alpha={cmd.alpha:.3f}, beta={cmd.beta:.3f}): "
             f"above max_tilt {math.degrees(cell.max_tilt):.1f} deg"
+        )
+    if maps is not None:
+        check_against_height_map(cmd, grid if grid is not None else cell.grid, maps.height, maps.mask)
+
+
+# How far a grasp point may lie from the observed surface: a few depth-noise sigmas of the D415 at
+# the bin's distance and a map cell's slope, far below an object's height (a grasp 2 cm into or
+# above the surface is not where the policy looked).
+HEIGHT_TOLERANCE_M = 0.02
+
+
+def check_against_height_map(cmd: GraspCommand, grid, height, mask, tolerance: float = HEIGHT_TOLERANCE_M) -> None:
+    """Raise `GraspRefused` unless the grasp point lies on the observed surface: the map cell under
+    (x, y) has valid depth and the observed height there (floor_z + height) is within `tolerance`
+    of z. `grid` is the WorkspaceGrid of the maps; height and mask are (H, W) (or (1, H, W))."""
+    height = np.asarray(height, dtype=np.float64).reshape(grid.shape)
+    mask = np.asarray(mask).reshape(grid.shape) > 0.5
+    if not all(math.isfinite(v) for v in (cmd.x, cmd.y, cmd.z)):
+        raise GraspRefused(f"Refused grasp {cmd}: non-finite value")
+    row, col = (int(math.floor(v + 0.5)) for v in grid.xy_to_pixel(cmd.x, cmd.y))  # the cell holding (x, y)
+    row, col = min(max(row, 0), grid.height - 1), min(max(col, 0), grid.width - 1)
+    if not mask[row, col] or not math.isfinite(height[row, col]):
+        raise GraspRefused(
+            f"Refused grasp at (x={cmd.x:.3f}, y={cmd.y:.3f}): no valid depth at map cell ({row}, {col}); "
+            f"the cell grasps only where the camera saw a surface"
+        )
+    observed = grid.floor_z + float(height[row, col])
+    if abs(cmd.z - observed) > tolerance:
+        raise GraspRefused(
+            f"Refused grasp at z={cmd.z:.3f} m: the observed surface at (x={cmd.x:.3f}, y={cmd.y:.3f}) is at "
+            f"z={observed:.3f} m, {abs(cmd.z - observed) * 100:.1f} cm away (more than {tolerance * 100:.0f} cm)"
         )
 
 

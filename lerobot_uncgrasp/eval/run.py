@@ -111,6 +111,13 @@ class PolicyGrasper:
             return None
         return np.asarray(self.postprocessor(action), dtype=np.float32).reshape(-1)[:5]
 
+    def new_episode(self) -> None:
+        self.policy.reset()
+
+    def refused(self) -> None:
+        """The cell refused the last grasp: it moved nothing, so never ask for that pixel again this episode."""
+        self.policy.exclude_pixel(self.policy.last_selection["pixel"][0])
+
     def maps(self, env) -> tuple[dict[str, np.ndarray], tuple[int, int] | None]:
         batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
         with torch.no_grad():
@@ -184,6 +191,8 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
     try:
         for n, (seed, repeat) in enumerate(tqdm(jobs, desc=f"eval {label}".strip(), disable=not progress, leave=False)):
             _, info = env.reset(seed=int(seed))
+            if hasattr(grasper, "new_episode"):
+                grasper.new_episode()
             ep = EpisodeResult(scene_seed=int(seed), repeat=repeat, objects_total=int(info["objects_total"]),
                                objects_remaining=int(info["objects_remaining"]))
             if map_dir is not None and repeat == 0 and n // repeats < map_scenes and hasattr(grasper, "maps"):
@@ -208,6 +217,8 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                 ep.attempts += 1
                 ep.successes += int(bool(info.get("grasp_success", reward > 0)))
                 ep.refused += int(bool(info.get("refused", False)))
+                if info.get("refused") and hasattr(grasper, "refused"):
+                    grasper.refused()
                 ep.objects_remaining = int(info["objects_remaining"])
                 ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
             results.append(ep)

@@ -39,8 +39,9 @@ def _scalar(x, default=float("nan")) -> float:
     return float(np.asarray(x).reshape(-1)[0])
 
 
-def attempt_grasp(env, action: np.ndarray, actor_id: int = 0, seq: int = 0) -> tuple[bool, int, bool, bool, bool]:
-    """One grasp on the env: (success, objects_remaining, terminated, truncated, error).
+def attempt_grasp(env, action: np.ndarray, actor_id: int = 0, seq: int = 0, info_out: dict | None = None) -> tuple[bool, int, bool, bool, bool]:
+    """One grasp on the env: (success, objects_remaining, terminated, truncated, error); the env's
+    info dict goes into `info_out` when given (`info_out["refused"]`: the cell refused it).
 
     An exception inside the grasp (a driver fault, a physics blow-up) is logged and counted as a
     failed attempt that ends the bin (truncated), so the caller resets the scene."""
@@ -49,6 +50,8 @@ def attempt_grasp(env, action: np.ndarray, actor_id: int = 0, seq: int = 0) -> t
     except Exception:
         logger.error("Actor %d: grasp %d raised; counted as failed, scene reset\n%s", actor_id, seq, traceback.format_exc())
         return False, -1, False, True, True
+    if info_out is not None:
+        info_out.update(info)
     success = bool(info.get("grasp_success", reward > 0))
     return success, int(info.get("objects_remaining", -1)), bool(terminated), bool(truncated), False
 
@@ -114,6 +117,7 @@ class GraspActor:
             bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
         scene = self.scene_seed_base + bins
         self.env.reset(seed=scene)
+        self.policy.reset()  # a new bin: forget the pixels refused in the last
         grasps = empty_resets = 0
         while True:
             t0 = time.perf_counter()
@@ -129,12 +133,17 @@ class GraspActor:
             maps = self.env.unwrapped.last_maps
             action, sel = self._decide(maps)
             if action is None:  # nothing graspable seen: a new bin
+                logger.warning("Actor %d: no grasp (%s); a new bin", self.actor_id, (sel.get("reason") or ["nothing graspable"])[0])
                 bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
                 empty_resets += 1
                 scene = self.scene_seed_base + bins + 7919 * empty_resets
                 self.env.reset(seed=scene)
+                self.policy.reset()  # a new bin: forget the pixels refused in the last
                 continue
-            success, remaining, terminated, truncated, error = attempt_grasp(self.env, action, self.actor_id, seq)
+            info: dict = {}
+            success, remaining, terminated, truncated, error = attempt_grasp(self.env, action, self.actor_id, seq, info)
+            if info.get("refused") and sel.get("pixel") is not None:
+                self.policy.exclude_pixel(sel["pixel"][0])  # a refusal moves nothing: never ask for it again this bin
             self.errors += int(error)
             pixel = sel.get("pixel")
             pixel = (0, 0) if pixel is None else np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64)
@@ -161,6 +170,7 @@ class GraspActor:
                 bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
                 scene = self.scene_seed_base + bins
                 self.env.reset(seed=scene)
+                self.policy.reset()  # a new bin: forget the pixels refused in the last
             self.act_s += time.perf_counter() - t1
         ray.get(self.replay.end_bin.remote(self.actor_id, bins))
         return {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}

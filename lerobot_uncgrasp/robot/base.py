@@ -34,6 +34,9 @@ class SuctionCellRobot(Robot):
             grid = grid.resized(config.grid_height, config.grid_width)
         self.grid = grid
         self.last_outcome: GraspOutcome | None = None
+        # The maps of the last observation since the last executed grasp: a grasp must lie on that
+        # surface (check_grasp). Cleared once a grasp ran, since the scene changed.
+        self.last_maps = None
 
     @property
     def camera_shape(self) -> tuple[int, int]:
@@ -54,7 +57,7 @@ class SuctionCellRobot(Robot):
     def check_action(self, action) -> GraspCommand:
         """The grasp command of `action` if every safety check passes, else `GraspRefused`."""
         cmd = GraspCommand.from_action(action)
-        check_grasp(cmd, self.cell)
+        check_grasp(cmd, self.cell, self.last_maps, self.grid)
         self._check_reachable(cmd)
         return cmd
 
@@ -77,5 +80,6 @@ class SuctionCellRobot(Robot):
             self.last_outcome = GraspOutcome(command=cmd, executed=False, error=str(e))
             logger.warning("%s", e)
             raise
+        self.last_maps = None
         self.last_outcome = self._execute_grasp(cmd)
         return cmd.as_dict()

@@ -210,6 +210,7 @@ class FrankaSuctionCell(SuctionCellRobot):
         self._require_connected()
         color, depth = self.camera.read()
         maps = project_to_grid(color, depth, self.cell.camera, self.grid)
+        self.last_maps = maps
         if self.config.include_camera_frames:
             return maps_to_observation(maps, color, depth)
         return maps_to_observation(maps)

@@ -98,6 +98,7 @@ class FrankaSuctionCellSim(SuctionCellRobot):
         if self.config.auto_refill and self.scene.objects_remaining == 0:
             logger.info("Bin empty: refilling with seed %s", self.reset_bin())
         maps = self.scene.observe()
+        self.last_maps = maps
         if self.config.include_camera_frames:
             color, depth = self.scene.last_frame
             return maps_to_observation(maps, color, depth)

@@ -1,6 +1,6 @@
 """The whole loop at small scale on the twin (the README's demo, `make demo`):
 
-    python -m lerobot_uncgrasp.demo --output_dir=outputs/demo [--quick=true]
+    uncgrasp-demo --output_dir=outputs/demo [--quick]      (or python -m lerobot_uncgrasp.demo)
 
 1. pretraining data: regular bins rendered by the twin, heuristic labels (`uncgrasp-make-dataset`);
 2. offline training with LeRobot's own trainer (`lerobot-train --config_path=configs/offline_mv.json`);
@@ -18,9 +18,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lerobot.configs import parser
-
-from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import (
     cached_curve,
@@ -34,31 +31,41 @@ from lerobot_uncgrasp.eval.pipeline import (
 logger = logging.getLogger(__name__)
 
 
+# The scale of the fields left unset (None): the demo's, or with --quick an even smaller run (a
+# smoke test of the whole loop). A value the user gives is kept either way.
+SCALES = {
+    "demo": {"num_scenes": 12, "offline_steps": 40, "online_steps": 48, "checkpoint_every": 24,
+             "eval_num_objects": 17, "eval_max_attempts": 15},
+    "quick": {"num_scenes": 4, "offline_steps": 4, "online_steps": 12, "checkpoint_every": 6,
+              "eval_num_objects": 8, "eval_max_attempts": 4},
+}
+
+
 @dataclass
 class DemoConfig:
     output_dir: Path = Path("outputs/demo")
-    quick: bool = False  # an even smaller run (a smoke test of the whole loop)
-    num_scenes: int = 12
-    grid_height: int = 48
-    grid_width: int = 64
+    quick: bool = False  # the quick scale for every field left unset (see SCALES)
+    num_scenes: int | None = None
+    map_height: int = 48
+    map_width: int = 64
     camera_height: int = 240
     camera_width: int = 320
     critic: str = "mv"
-    offline_steps: int = 40
-    online_steps: int = 48  # per learner; 8 grasps at 6 steps per grasp
-    checkpoint_every: int = 24
+    offline_steps: int | None = None
+    online_steps: int | None = None  # per learner; 48: 8 grasps at 6 steps per grasp
+    checkpoint_every: int | None = None
     offline_fraction: float = 0.5  # online learner steps on pretraining batches (as uncgrasp-ablate)
     eval_scene_seeds: list[int] = field(default_factory=lambda: [900_001])
-    eval_num_objects: int = 17
-    eval_max_attempts: int = 15
+    eval_num_objects: int | None = None
+    eval_max_attempts: int | None = None
     references: bool = True  # also evaluate the oracle and a random grasp
     seed: int = 0
 
     def __post_init__(self):
         self.output_dir = Path(self.output_dir)
-        if self.quick:
-            self.num_scenes, self.offline_steps, self.online_steps, self.checkpoint_every = 4, 4, 12, 6
-            self.eval_max_attempts, self.eval_num_objects = 4, 8
+        for name, value in SCALES["quick" if self.quick else "demo"].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
 
 
 def run_demo(cfg: DemoConfig) -> Path:
@@ -68,7 +75,7 @@ def run_demo(cfg: DemoConfig) -> Path:
     t = time.time()
     camera = (cfg.camera_height, cfg.camera_width)
     dataset = ensure_dataset(out / "pretrain_dataset", "local/uncgrasp_demo_pretrain", cfg.num_scenes,
-                             (cfg.grid_height, cfg.grid_width), camera, seed=cfg.seed, log_dir=out / "logs")
+                             (cfg.map_height, cfg.map_width), camera, seed=cfg.seed, log_dir=out / "logs")
     timings["1. pretraining data"] = time.time() - t
 
     t = time.time()
@@ -76,7 +83,8 @@ def run_demo(cfg: DemoConfig) -> Path:
     timings["2. offline training (lerobot-train)"] = time.time() - t
 
     t = time.time()
-    cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width}
+    cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width,
+           "map_height": cfg.map_height, "map_width": cfg.map_width}
     online_env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, **cam)
     online_dir = out / "online"
     summary = run_online_strategy(online_dir, offline_path, online_env, "ucb", "epistemic", "cosine",
@@ -103,7 +111,7 @@ def run_demo(cfg: DemoConfig) -> Path:
     maps = sorted((out / "eval").rglob("maps/*.png"))
     lines = [
         "# uncgrasp demo: offline pretraining, online epistemic-adaptive UCB, evaluation", "",
-        f"Pretraining: {cfg.num_scenes} regular scenes on a {cfg.grid_height}x{cfg.grid_width} grid; "
+        f"Pretraining: {cfg.num_scenes} regular scenes on a {cfg.map_height}x{cfg.map_width} grid; "
         f"{cfg.offline_steps} offline steps of `lerobot-train` ({cfg.critic.upper()} critic, N = 3).",
         f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of 10-17 objects, "
         f"{100 * cfg.offline_fraction:g} % of them on pretraining batches "
@@ -126,14 +134,7 @@ def run_demo(cfg: DemoConfig) -> Path:
     return report
 
 
-@parser.wrap()
-def demo_main(cfg: DemoConfig) -> Path:
-    return run_demo(cfg)
+if __name__ == "__main__":  # `make demo` runs this module; the command itself is scripts/uncgrasp_demo.py
+    from lerobot_uncgrasp.scripts.uncgrasp_demo import main
 
-
-def main() -> None:
-    run_command(demo_main, bare_flags=("--quick",))
-
-
-if __name__ == "__main__":
     main()

@@ -74,7 +74,7 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
 
 def test_cli_evaluates_the_oracle(tmp_path):
     out = tmp_path / "oracle"
-    cmd = [sys.executable, "-m", "lerobot_uncgrasp.eval.run", "--policy.path=oracle", "--scene_seeds=[900002]",
+    cmd = [sys.executable, "-m", "lerobot_uncgrasp.scripts.uncgrasp_eval", "--policy.path=oracle", "--scene_seeds=[900002]",
            *[f"--env.{k}={v}" for k, v in TINY_ENV.items()], f"--output_dir={out}", "--progress=false"]
     done = subprocess.run(cmd, env=dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl"), capture_output=True,
                           text=True, timeout=240)
@@ -101,7 +101,8 @@ def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_pa
     from lerobot_uncgrasp.eval.run import default_eval_env
 
     quick = AblateConfig(experiment="data", quick=True, online_steps=96)
-    assert quick.online_steps == 96 and quick.offline_steps == 60 and quick.grid_height == 48  # user's value kept
+    assert quick.online_steps == 96 and quick.offline_steps == 60 and quick.map_height == 48  # user's value kept
+    assert AblateConfig(quick=True, online_steps=3000).online_steps == 3000  # even one equal to the paper's
     assert AblateConfig().online_steps == 3000 and AblateConfig().offline_steps == 4000  # the paper's scale
     assert method_name(*UNCERTAINTY_METHODS[0]) == "epistemic adaptive"  # the paper's method runs first
     with pytest.raises(ValueError, match="experiment"):

@@ -340,19 +340,24 @@ def test_a_real_uncgrasp_checkpoint_round_trips_and_its_card_shows_the_uncertain
 
 
 def test_cli_stages_and_pushes_against_the_stand_in_hub(hub, checkpoint, dataset_root, tmp_path, monkeypatch, capsys):
-    from lerobot_uncgrasp.hub.cli import main
+    from test_cli import exit_code
+
+    from lerobot_uncgrasp.scripts.uncgrasp_hub import main
 
     monkeypatch.setenv("HF_TOKEN", "hf_standin_token")
-    assert main(["stage-checkpoint", str(checkpoint), "user/p", str(tmp_path / "out")]) == 0
+    assert exit_code(main, ["stage-checkpoint", f"--checkpoint={checkpoint}", "--repo_id=user/p", f"--out_dir={tmp_path / 'out'}"]) == 0
     assert (tmp_path / "out" / "README.md").is_file() and (tmp_path / "out" / "model.safetensors").is_file()
     metrics = tmp_path / "m.json"
     metrics.write_text(json.dumps({"clearing_rate": 0.92}))
-    assert main(["--endpoint", hub.endpoint, "push-checkpoint", str(checkpoint), "user/p", "--metrics", str(metrics)]) == 0
-    assert main(["--endpoint", hub.endpoint, "push-dataset", str(dataset_root), "user/grasps"]) == 0
+    assert exit_code(main, [f"--endpoint={hub.endpoint}", "--command=push-checkpoint", f"--checkpoint={checkpoint}",
+                            "--repo_id=user/p", f"--metrics={metrics}"]) == 0
+    assert exit_code(main, ["push-dataset", f"--endpoint={hub.endpoint}", f"--root={dataset_root}", "--repo_id=user/grasps"]) == 0
     assert json.loads(hub.repos[("model", "user/p")]["metrics.json"]) == {"clearing_rate": 0.92}
     assert "meta/info.json" in hub.repos[("dataset", "user/grasps")]
-    assert main(["pull-checkpoint", str(tmp_path / "out")]) == 0
+    assert exit_code(main, ["pull-checkpoint", f"--repo_id={tmp_path / 'out'}"]) == 0
     assert capsys.readouterr().out.strip().endswith(str(tmp_path / "out"))
+    assert exit_code(main, ["push-checkpoint", "--repo_id=user/p"]) == 2  # no --checkpoint
+    assert "needs --checkpoint" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- bounded Hub calls
@@ -478,14 +483,17 @@ def test_offline_mode_is_named_not_retried(checkpoint, tmp_path, monkeypatch):
 
 
 def test_cli_reports_a_silent_hub_and_a_corrupt_checkpoint_in_one_line_with_exit_1(silent, checkpoint, tmp_path, capsys):
-    from lerobot_uncgrasp.hub.cli import main
+    from test_cli import exit_code
 
-    assert finishes(lambda: pytest.fail("unreachable") if main(["--endpoint", silent.endpoint, "pull-checkpoint", "user/p"]) != 1 else None) is None
+    from lerobot_uncgrasp.scripts.uncgrasp_hub import main
+
+    pull = ["pull-checkpoint", f"--endpoint={silent.endpoint}", "--repo_id=user/p"]
+    assert finishes(lambda: pytest.fail("unreachable") if exit_code(main, pull) != 1 else None) is None
     err = capsys.readouterr().err
     assert err.startswith("uncgrasp-hub pull-checkpoint: error:") and silent.endpoint in err and "Traceback" not in err
     model = find_pretrained_model(checkpoint) / "model.safetensors"
     model.write_bytes(model.read_bytes()[:-7])  # truncated
-    assert main(["stage-checkpoint", str(checkpoint), "user/p", str(tmp_path / "out")]) == 1
+    assert exit_code(main, ["stage-checkpoint", f"--checkpoint={checkpoint}", "--repo_id=user/p", f"--out_dir={tmp_path / 'out'}"]) == 1
     err = capsys.readouterr().err
     assert str(model) in err and "truncated or corrupt" in err and not (tmp_path / "out").exists()
 

@@ -50,12 +50,12 @@ class AnalyticBin:
     """A stand-in simulator for fast tests: axis-aligned boxes on the floor, ray-cast exactly
     (tops only, as a camera straight above sees them), with the twin's scene API."""
 
-    def __init__(self, camera_width=160, camera_height=120, grid_height=24, grid_width=32, crash_at_reset=None):
+    def __init__(self, camera_width=160, camera_height=120, map_height=24, map_width=32, crash_at_reset=None):
         cam = load_cell().camera
         k = camera_width / cam.width
         self.camera = CameraSpec(camera_width, camera_height, cam.fx * k, cam.fy * k, cam.cx * k, cam.cy * k,
                                  cam.T_base_camera, cam.depth_min, cam.depth_max)
-        self.grid = WorkspaceGrid(height=grid_height, width=grid_width)
+        self.grid = WorkspaceGrid(height=map_height, width=map_width)
         self.boxes = []
         self.resets = 0
         self.crash_at_reset = crash_at_reset
@@ -100,7 +100,7 @@ class AnalyticBin:
 
 def _cfg(tmp_path, **kw):
     kw.setdefault("num_scenes", 4)
-    return MakeDatasetConfig(repo_id="local/test_pretrain", root=str(tmp_path / "ds"), grid_height=24, grid_width=32,
+    return MakeDatasetConfig(repo_id="local/test_pretrain", root=str(tmp_path / "ds"), map_height=24, map_width=32,
                              camera_width=160, camera_height=120, min_objects=2, max_objects=4, commit_every=2, **kw)
 
 
@@ -270,8 +270,8 @@ def test_cli_reads_config_files_and_dotted_overrides(tmp_path, monkeypatch):
 def test_twin_scenes_make_a_dataset(tmp_path):
     """The real generator path: the MuJoCo twin renders, the dataset stores it."""
     pytest.importorskip("robosuite")
-    cfg = MakeDatasetConfig(repo_id="local/test_pretrain", root=str(tmp_path / "ds"), num_scenes=2, grid_height=24,
-                            grid_width=32, camera_width=160, camera_height=120, min_objects=5, max_objects=6)
+    cfg = MakeDatasetConfig(repo_id="local/test_pretrain", root=str(tmp_path / "ds"), num_scenes=2, map_height=24,
+                            map_width=32, camera_width=160, camera_height=120, min_objects=5, max_objects=6)
     root = make_dataset(cfg)
     ds = _open(root)
     assert ds.meta.total_episodes == 2

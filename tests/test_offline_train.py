@@ -22,7 +22,7 @@ def twin_dataset(tmp_path_factory):
     """Three scenes of the real twin at 160x120 pixels on a 24x32 grid."""
     pytest.importorskip("robosuite")
     root = tmp_path_factory.mktemp("offline") / "ds"
-    cfg = MakeDatasetConfig(repo_id=REPO_ID, root=str(root), num_scenes=3, grid_height=24, grid_width=32,
+    cfg = MakeDatasetConfig(repo_id=REPO_ID, root=str(root), num_scenes=3, map_height=24, map_width=32,
                             camera_width=160, camera_height=120, min_objects=5, max_objects=6)
     return make_dataset(cfg)
 

@@ -68,6 +68,19 @@ def test_bootstrap_views_are_deterministic_and_differ_between_agents():
     assert np.all(bootstrap_weights(idx, 0, "none", seed=3) == 1)
 
 
+def test_the_replay_honours_the_policys_bootstrap_prob(tmp_path):
+    """`--policy.bootstrap_prob` reaches the learners' views: kept with p, weight 1/p."""
+    idx = np.arange(2000)
+    kept = bootstrap_weights(idx, 0, "bernoulli", seed=3, prob=0.8)
+    assert set(np.unique(kept)) == {0.0, 1.25} and 0.75 < (kept > 0).mean() < 0.85
+    r = Replay(tmp_path / "replay", (H, W), num_agents=2, bootstrap="bernoulli", bootstrap_prob=0.2)
+    for s in range(40):
+        r.add(0, s, attempt(s))
+    assert 0.05 < (r._weights > 0).mean() < 0.4  # about 1 in 5 transitions in each view, not 1 in 2
+    with pytest.raises(ValueError, match="bootstrap_prob"):
+        bootstrap_weights(idx, 0, "bernoulli", seed=3, prob=0.0)
+
+
 def test_parameter_buffer_versions_and_complete_snapshots():
     p = ParameterBuffer(num_agents=2)
     assert p.pull(0) is None
@@ -89,32 +102,30 @@ def test_online_config_rejects_contradictions(tmp_path):
 
     good = dict(policy=UncGraspConfig(), env=UncGraspBinEnvConfig(task="hard"), output_dir=tmp_path)
     OnlineConfig(**good).validate()
-    for bad, match in [({"strategy": "greedy"}, "strategy"), ({"uncertainty": "both"}, "uncertainty"),
-                       ({"train_ratio": 0}, "train_ratio"), ({"offline_fraction": 0.5}, "offline_dataset"),
-                       ({"output_dir": None}, "output_dir")]:
+    for bad, match in [({"train_ratio": 0}, "train_ratio"), ({"offline_fraction": 0.5}, "offline_dataset"),
+                       ({"output_dir": None}, "output_dir"), ({"collect_grasps": 0}, "collect_grasps"),
+                       ({"env": UncGraspBinEnvConfig(map_height=48, map_width=64)}, "--env.map_height=96")]:
         with pytest.raises(ValueError, match=match):
             OnlineConfig(**{**good, **bad}).validate()
     assert OnlineConfig(**good, online_steps=3000, train_ratio=6).max_grasps == 500
+    assert OnlineConfig(**good, learn=False, collect_grasps=7).max_grasps == 7
 
 
-def test_online_and_record_share_one_set_of_exploration_flags(tmp_path):
-    """`uncgrasp-online` and `uncgrasp-record` parse, check and apply the strategy the same way."""
+def test_exploration_is_the_policys_and_the_run_only_switches_it(tmp_path):
+    """One definition: `uncgrasp-online` has no exploration fields of its own; its actors explore
+    as the policy config says, or act greedily with `explore=false`."""
+    import dataclasses
+
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.robot.config import FrankaSuctionCellSimConfig
-    from lerobot_uncgrasp.robot.record import RecordGraspsConfig
 
-    flags = dict(strategy="ucb", uncertainty="aleatoric", ucb_schedule="fixed", ucb_ratio=0.5)
-    online = OnlineConfig(policy=UncGraspConfig(), output_dir=tmp_path, **flags)
-    record = RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), schedule_steps=100, **flags)
-    assert online.strategy_name() == record.strategy_name() == "ucb/aleatoric/fixed"
-    applied = record.apply_to(UncGraspConfig(), record.schedule_steps)
-    assert (applied.exploration, applied.uncertainty, applied.ucb_ratio, applied.ucb_schedule_steps) == ("ucb", "aleatoric", 0.5, 100)
-    sac = OnlineConfig(policy=UncGraspConfig(), strategy="sac").apply_to(UncGraspConfig(), 3000)
-    assert sac.exploration == "sac" and sac.ucb_ratio == 0.0  # no UCB bonus while sampling
-    assert not RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="offline").explore
-    with pytest.raises(ValueError, match="strategy"):
-        RecordGraspsConfig(robot=FrankaSuctionCellSimConfig(), strategy="greedy")
+    names = {f.name for f in dataclasses.fields(OnlineConfig)}
+    assert not names & {"strategy", "exploration", "uncertainty", "ucb_ratio", "ucb_schedule", "bootstrap"}
+    policy = UncGraspConfig(exploration="ucb", uncertainty="total", ucb_ratio=2.0, ucb_schedule="fixed")
+    online = OnlineConfig(policy=policy, output_dir=tmp_path)
+    assert online.strategy_name == "ucb/total/fixed"
+    assert OnlineConfig(policy=policy, output_dir=tmp_path, explore=False).strategy_name == "greedy"
+    assert OnlineConfig(policy=UncGraspConfig(exploration="sac"), output_dir=tmp_path).strategy_name == "sac"
 
 
 def test_actors_asking_at_once_never_overshoot_the_grasp_budget(tmp_path):

@@ -42,7 +42,8 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
 
     out = tmp_path / "run"
-    cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
+    policy = UncGraspConfig(**TINY_POLICY, ucb_schedule="cosine", ucb_schedule_steps=18)
+    cfg = OnlineConfig(policy=policy, env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
                        online_steps=18, checkpoint_every=6, sync_every=3, progress=False, log_every_s=0.3)
     result, failure = {}, []
 
@@ -94,10 +95,10 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
 
 def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "lerobot_uncgrasp.online.run", "--policy.type=uncgrasp",
+    cmd = [sys.executable, "-m", "lerobot_uncgrasp.scripts.uncgrasp_online", "--policy.type=uncgrasp",
            *[f"--policy.{k}={json.dumps(v) if isinstance(v, list) else v}" for k, v in TINY_POLICY.items()],
            "--env.type=uncgrasp_bin", *[f"--env.{k}={v}" for k, v in TINY_ENV.items()],
-           "--strategy=sac", "--online_steps=18", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
+           "--policy.uncertainty=total", "--policy.ucb_ratio=2.0", "--online_steps=18", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
            f"--output_dir={out}"]
     env = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl")
     log = open(tmp_path / "first.log", "w")
@@ -116,6 +117,9 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
     assert summary["learner_step"] == 18 and summary["grasps"] == 3
     after = load_grasp_attempts(out / "replay" / "actor_00")
     assert len(after) == 3  # nothing duplicated or lost
+    # the typed exploration flags reached the actors (no other setting overrode them)
+    assert all(a.task.endswith("(ucb/total/fixed)") and a.ucb_ratio == pytest.approx(2.0) for a in after)
+    assert "Traceback" not in done.stdout + done.stderr  # a run that works prints no traceback
     for a, b in zip(before, after, strict=False):  # the attempts of the killed run are kept as they were
         np.testing.assert_array_equal(a.maps.height, b.maps.height)
         np.testing.assert_allclose(a.action, b.action)

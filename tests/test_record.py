@@ -14,7 +14,7 @@ from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
-from lerobot_uncgrasp.robot.record import RecordGraspsConfig, main, operator_label, record_grasps
+from lerobot_uncgrasp.robot.record import RecordGraspsConfig, operator_label, record_grasps
 
 H, W = 24, 32
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
@@ -40,9 +40,16 @@ def cell(tmp_path):
     return d
 
 
+def policy_config(policy_dir, **fields):
+    """The checkpoint's policy config with `fields` on top, as `--policy.path=... --policy.<field>=...` gives it."""
+    from lerobot.configs.policies import PreTrainedConfig
+
+    return PreTrainedConfig.from_pretrained(str(policy_dir), cli_overrides=[f"--{k}={v}" for k, v in fields.items()])
+
+
 def twin_config(cell, tmp_path, **kw):
     return FrankaSuctionCellSimConfig(
-        cell=str(cell), grid_height=H, grid_width=W, num_objects=3, seed=5, camera_width=160, camera_height=120,
+        cell=str(cell), map_height=H, map_width=W, num_objects=3, seed=5, camera_width=160, camera_height=120,
         calibration_dir=tmp_path / "calib", **kw,
     )
 
@@ -68,7 +75,7 @@ def read_frames(root):
 def test_record_on_the_twin_writes_grasp_episodes_with_operator_overrides(policy_dir, cell, tmp_path):
     cfg = RecordGraspsConfig(
         robot=twin_config(cell, tmp_path), policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
-        num_bins=2, attempts_per_bin=3, strategy="ucb", ucb_schedule="cosine", operator_labels=True,
+        policy=policy_config(policy_dir, ucb_schedule="cosine"), num_bins=2, attempts_per_bin=3, operator_labels=True,
     )
     keys = ScriptedKeys(["s", "", "f", "x", "f"])  # "x" is no key: asked again
     stats = record_grasps(cfg, keys=keys)
@@ -96,9 +103,9 @@ def test_record_on_the_real_driver_with_stand_ins_counts_vacuum_outcomes(policy_
     monkeypatch.setitem(sys.modules, "panda_py", panda_py)
     monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
     monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())
-    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), grid_height=H, grid_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
+    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), map_height=H, map_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
     cfg = RecordGraspsConfig(robot=robot_cfg, policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
-                             num_bins=2, attempts_per_bin=2, strategy="offline")
+                             num_bins=2, attempts_per_bin=2, explore=False)
     from lerobot.robots.utils import make_robot_from_config
 
     robot = make_robot_from_config(robot_cfg)
@@ -126,21 +133,6 @@ def test_operator_label_keys():
     assert operator_label(True, ScriptedKeys([]), "g") == (True, False)  # no answer keeps the vacuum's label
 
 
-def test_cli_parses_the_robot_choice_and_records(policy_dir, cell, tmp_path):
-    stats = main([
-        "--robot.type=franka_suction_cell_sim", f"--robot.cell={cell}", f"--robot.grid_height={H}", f"--robot.grid_width={W}",
-        "--robot.num_objects=2", "--robot.camera_width=160", "--robot.camera_height=120", "--robot.include_camera_frames=false",
-        f"--robot.calibration_dir={tmp_path / 'calib'}", f"--policy_path={policy_dir}", "--repo_id=local/test",
-        f"--root={tmp_path / 'ds'}", "--attempts_per_bin=1", "--strategy=sac",
-    ])
-    assert stats["attempts"] == 1 and stats["bins"] == 1
-
-
-def test_bad_strategy_is_refused(cell, tmp_path):
-    with pytest.raises(ValueError, match="strategy"):
-        RecordGraspsConfig(robot=twin_config(cell, tmp_path), policy_path="x", strategy="greedy")
-
-
 def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_dir, cell, tmp_path, monkeypatch):
     import threading
 
@@ -154,7 +146,7 @@ def test_recorded_episodes_are_pushed_to_a_stand_in_hub_with_their_card(policy_d
     try:
         cfg = RecordGraspsConfig(
             robot=twin_config(cell, tmp_path, include_camera_frames=False), policy_path=str(policy_dir), repo_id="user/grasps",
-            root=str(tmp_path / "ds"), attempts_per_bin=2, strategy="ucb", push_to_hub=True, sync_every_min=0.001,
+            root=str(tmp_path / "ds"), policy=policy_config(policy_dir, ucb_schedule="cosine"), attempts_per_bin=2, push_to_hub=True, sync_every_min=0.001,
         )
         stats = record_grasps(cfg, hub_api=HfApi(endpoint=hub.endpoint, token="hf_standin"))
     finally:
@@ -177,7 +169,7 @@ def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(p
     monkeypatch.setitem(sys.modules, "panda_py", panda_py)
     monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
     monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())
-    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), grid_height=H, grid_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
+    robot_cfg = FrankaSuctionCellConfig(cell=str(cell), map_height=H, map_width=W, include_camera_frames=False, calibration_dir=tmp_path / "c")
     from lerobot.robots.utils import make_robot_from_config
 
     robot = make_robot_from_config(robot_cfg)
@@ -190,7 +182,7 @@ def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(p
         arm.failures["recover"] = [StandInError("libfranka: Network: connection lost")]
     robot.connect = connect_then_lose_the_link_on_the_second_grasp
     cfg = RecordGraspsConfig(robot=robot_cfg, policy_path=str(policy_dir), repo_id="local/test", root=str(tmp_path / "ds"),
-                             attempts_per_bin=5, strategy="offline")
+                             attempts_per_bin=5, explore=False)
     with pytest.raises(CommunicationLost):
         record_grasps(cfg, robot=robot)
     _, frames = read_frames(tmp_path / "ds")

@@ -19,7 +19,6 @@ from lerobot_uncgrasp.robot.calibrate import (
     calibrate_hand_eye_on_robot,
     charuco_board,
     estimate_board_pose,
-    main,
     record_empty_bin,
     solve_hand_eye,
 )
@@ -155,7 +154,11 @@ def test_empty_bin_height_map_is_written_and_referenced(real_robot):
 
 
 def test_board_cli_writes_a_printable_board(tmp_path):
+    from test_cli import exit_code
+
+    from lerobot_uncgrasp.scripts.uncgrasp_calibrate import main
+
     out = tmp_path / "board.png"
-    assert main(["board", "--out", str(out)]) == 0
+    assert exit_code(main, ["board", "--out", str(out)]) == 0
     img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
     assert img.shape == (int(7 * 0.03 * PPM), int(5 * 0.03 * PPM))

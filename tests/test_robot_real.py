@@ -270,7 +270,7 @@ def stand_ins(monkeypatch):
 def make_robot(cell_dir, **kw):
     from lerobot_uncgrasp.robot.franka_suction_cell import FrankaSuctionCell
 
-    cfg = FrankaSuctionCellConfig(cell=str(cell_dir), grid_height=24, grid_width=32, calibration_dir=cell_dir / "calib", **kw)
+    cfg = FrankaSuctionCellConfig(cell=str(cell_dir), map_height=24, map_width=32, calibration_dir=cell_dir / "calib", **kw)
     return FrankaSuctionCell(cfg)
 
 

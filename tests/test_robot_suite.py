@@ -28,7 +28,7 @@ def cell_robot(request, tmp_path, monkeypatch):
     shutil.copytree(load_cell().directory, cell)
     if request.param == "twin":
         cfg = FrankaSuctionCellSimConfig(
-            cell=str(cell), grid_height=H, grid_width=W, num_objects=3, seed=3, camera_width=160, camera_height=120,
+            cell=str(cell), map_height=H, map_width=W, num_objects=3, seed=3, camera_width=160, camera_height=120,
             calibration_dir=tmp_path / "calib",
         )
         moved = None
@@ -38,7 +38,7 @@ def cell_robot(request, tmp_path, monkeypatch):
         monkeypatch.setitem(sys.modules, "panda_py", panda_py)
         monkeypatch.setitem(sys.modules, "panda_py.libfranka", libfranka)
         monkeypatch.setitem(sys.modules, "pyrealsense2", make_pyrealsense2())
-        cfg = FrankaSuctionCellConfig(cell=str(cell), grid_height=H, grid_width=W, calibration_dir=tmp_path / "calib")
+        cfg = FrankaSuctionCellConfig(cell=str(cell), map_height=H, map_width=W, calibration_dir=tmp_path / "calib")
 
         def moved():
             return [n for n, _ in log if n.startswith("move") or n in ("vacuum", "drop_off")]
@@ -110,7 +110,7 @@ def test_grasp_on_the_highest_point_runs_and_reports_a_binary_reward(cell_robot)
 def test_twin_with_the_arm_runs_the_same_contract(tmp_path):
     """The twin's `mode="arm"` (the Panda under robosuite's OSC) behind the same interface."""
     robot = make_robot_from_config(FrankaSuctionCellSimConfig(
-        mode="arm", num_objects=2, seed=4, grid_height=H, grid_width=W, camera_width=160, camera_height=120,
+        mode="arm", num_objects=2, seed=4, map_height=H, map_width=W, camera_width=160, camera_height=120,
         include_camera_frames=False, calibration_dir=tmp_path / "calib",
     ))
     robot.connect()

@@ -10,7 +10,7 @@ import pytest
 from lerobot_uncgrasp.sim import BinScene, SceneConfig
 from lerobot_uncgrasp.sim.models.objects import ObjectSpec
 
-TINY = dict(camera_width=160, camera_height=120, grid_height=24, grid_width=32)
+TINY = dict(camera_width=160, camera_height=120, map_height=24, map_width=32)
 UP = (1.0, 0.0, 0.0, 0.0)
 
 

@@ -19,7 +19,7 @@ from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.sim import oracle_action
 
 H, W = 24, 32
-TINY = dict(grid_height=H, grid_width=W, camera_width=160, camera_height=120)
+TINY = dict(map_height=H, map_width=W, camera_width=160, camera_height=120)
 
 
 @pytest.fixture

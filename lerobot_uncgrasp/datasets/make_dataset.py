@@ -1,4 +1,4 @@
-"""`uncgrasp-make-dataset`: render bins in the twin, label them, write a LeRobotDataset (v3).
+"""Render bins in the twin, label them, write a LeRobotDataset (v3) (`uncgrasp-make-dataset`: `scripts/uncgrasp_make_dataset.py`).
 
     uncgrasp-make-dataset --repo_id=local/uncgrasp_pretrain_regular --num_scenes=300
     uncgrasp-make-dataset --config_path=configs/make_dataset.json --num_scenes=20 --root=/tmp/ds
@@ -63,8 +63,8 @@ class MakeDatasetConfig:
     min_objects: int = 5
     max_objects: int = 10
     cell: str = "franka_suction_cell"  # a folder of robots/ or a path to a cell.json
-    grid_height: int | None = None  # None: the cell's grid
-    grid_width: int | None = None
+    map_height: int | None = None  # None: the cell's grid
+    map_width: int | None = None
     camera_width: int | None = None  # None: the cell's D415 resolution
     camera_height: int | None = None
     store_camera_frames: bool = True  # keep the raw color and depth frames (what recomputes the maps)
@@ -119,7 +119,7 @@ def make_twin(cfg: MakeDatasetConfig) -> SceneSource:
     scene_cfg = SceneConfig(
         object_set=cfg.object_set, num_objects=(cfg.min_objects, cfg.max_objects),
         camera_width=cfg.camera_width, camera_height=cfg.camera_height,
-        grid_height=cfg.grid_height, grid_width=cfg.grid_width,
+        map_height=cfg.map_height, map_width=cfg.map_width,
     )
     return BinScene(scene_cfg, cell=cfg.cell)
 
@@ -266,8 +266,8 @@ def make_dataset(cfg: MakeDatasetConfig, source: SceneSource | None = None) -> P
     source = make_twin(cfg) if own_source else source
     try:
         camera, grid = source.camera, source.grid
-        if (cfg.grid_height or grid.height, cfg.grid_width or grid.width) != grid.shape:
-            raise ValueError(f"The scene source renders onto a {grid.shape} grid, the config asks for {cfg.grid_height}x{cfg.grid_width}")
+        if (cfg.map_height or grid.height, cfg.map_width or grid.width) != grid.shape:
+            raise ValueError(f"The scene source renders onto a {grid.shape} grid, the config asks for {cfg.map_height}x{cfg.map_width}")
         camera_shape = (camera.height, camera.width) if cfg.store_camera_frames else None
         features = pretrain_features(grid.shape, camera_shape)
         source.reset(seed=scene_seed(cfg.seed, 0), object_set=cfg.object_set, num_objects=cfg.min_objects)
@@ -396,27 +396,3 @@ def push_pretrain_dataset(root: Path, cfg: MakeDatasetConfig) -> None:
     ds = LeRobotDataset(cfg.repo_id, root=root)
     ds.push_to_hub(tags=cfg.tags, license=cfg.license, private=cfg.private)
     DatasetCard(render_pretrain_card(root, cfg.repo_id, cfg.license)).push_to_hub(cfg.repo_id, repo_type="dataset")
-
-
-def _run(cfg: MakeDatasetConfig) -> Path:
-    import torch
-
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    # The generator's tensors are small (one map at a time): one thread avoids OpenMP spinning
-    # against MuJoCo and the renderer, which made the labels 10-40x slower on a busy 2-core machine.
-    torch.set_num_threads(1)
-    root = make_dataset(cfg)
-    print(f"dataset at {root}")
-    return root
-
-
-def main() -> None:
-    # No `from __future__ import annotations` in this module: LeRobot's parser reads the config
-    # class from _run's annotation, which must be the class, not a string.
-    from lerobot.configs import parser
-
-    parser.wrap()(_run)()
-
-
-if __name__ == "__main__":
-    main()

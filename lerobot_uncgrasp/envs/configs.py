@@ -11,6 +11,7 @@ OBS_COLOR).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import dataclasses
 
 import gymnasium as gym
 from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
@@ -167,7 +168,7 @@ class UncGraspBinEnvConfig(EnvConfig):
         n = self.num_objects if self.max_num_objects is None else (self.num_objects, self.max_num_objects)
         return {
             "mode": self.mode, "num_objects": n, "max_attempts": self.max_attempts,
-            "grid_height": self.map_height, "grid_width": self.map_width,
+            "map_height": self.map_height, "map_width": self.map_width,
             "camera_width": self.camera_width, "camera_height": self.camera_height,
             "cell": self.cell, "fps": self.fps, "render_mode": "rgb_array",
         }
@@ -195,7 +196,14 @@ class UncGraspCellEnvConfig(EnvConfig):
     def __post_init__(self):
         if not isinstance(self.robot, SuctionCellConfig):
             raise ValueError(f"env.robot must be a suction-cell robot (franka_suction_cell[_sim]), got {type(self.robot).__name__}")
-        self.robot.grid_height, self.robot.grid_width = self.map_height, self.map_width
+        robot_maps = (self.robot.map_height, self.robot.map_width)
+        if robot_maps[0] is None:  # the robot serves the env's maps (a new config: the given one stays as it is)
+            self.robot = dataclasses.replace(self.robot, map_height=self.map_height, map_width=self.map_width)
+        elif robot_maps != (self.map_height, self.map_width):
+            raise ValueError(
+                f"--env.robot.map_height/map_width ({robot_maps[0]}x{robot_maps[1]}) and --env.map_height/map_width "
+                f"({self.map_height}x{self.map_width}) disagree: give one of them"
+            )
         self.features, self.features_map = map_env_features(self.map_height, self.map_width)
 
     @property

@@ -1,4 +1,4 @@
-"""`uncgrasp-ablate`: the paper's experiments, one command each.
+"""The paper's experiments, one command each (`uncgrasp-ablate`: `scripts/uncgrasp_ablate.py`).
 
     uncgrasp-ablate --experiment=uncertainty            # MV and QR: offline, sac, UCB epistemic /
                                                         # aleatoric / total, epistemic adaptive
@@ -14,12 +14,9 @@ Markdown tables, the seeds and the commands), results.json, final.png and curves
 
 import logging
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from lerobot.configs import parser
-
-from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import (
     cached_curve,
@@ -35,7 +32,7 @@ from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS
 logger = logging.getLogger(__name__)
 
 EXPERIMENTS = ("uncertainty", "data", "quantiles")
-# (strategy, uncertainty, schedule) of experiment 1, after the offline baseline, in the order they
+# (exploration, uncertainty, schedule) of experiment 1, after the offline baseline, in the order they
 # run: the paper's method first (experiment 2 reuses its run), so a cut-short run has it.
 UNCERTAINTY_METHODS = [
     ("ucb", "epistemic", "cosine"),
@@ -47,73 +44,71 @@ UNCERTAINTY_METHODS = [
 # The tables in the paper's order: the baselines, the uncertainty types, the adaptive delta.
 TABLE_ORDER = ["offline", "sac", "epistemic", "aleatoric", "total", "epistemic adaptive"]
 
+# The scale of the fields left unset (None): the paper's, or with --quick one that finishes in
+# minutes. A value the user gives is kept either way.
+SCALES = {
+    "paper": {"work_dir": Path("results/ablate"), "num_scenes": 300, "map_height": None, "map_width": None,
+              "camera_height": None, "camera_width": None, "offline_steps": 4000, "online_steps": 3000,
+              "checkpoint_every": 500, "quantiles": [10, 20, 100], "eval_scene_seeds": list(DEFAULT_SCENE_SEEDS),
+              "eval_max_attempts": 25},
+    "quick": {"work_dir": Path("results/ablate_quick"), "num_scenes": 20, "map_height": 48, "map_width": 64,
+              "camera_height": 240, "camera_width": 320, "offline_steps": 60, "online_steps": 48,
+              "checkpoint_every": 24, "quantiles": [10, 20], "eval_scene_seeds": [900_001], "eval_max_attempts": 10},
+}
+
 
 @dataclass
 class AblateConfig:
     experiment: str = "uncertainty"
-    work_dir: Path = Path("results/ablate")  # shared by the experiments: data, offline and online runs are reused
-    quick: bool = False
+    quick: bool = False  # the quick scale for every field below that is left unset (see SCALES)
+    # Shared by the experiments: data, offline and online runs are reused. None: results/ablate[_quick].
+    work_dir: Path | None = None
     # Pretraining data (regular objects).
     dataset_repo_id: str = "local/uncgrasp_pretrain_regular"
-    num_scenes: int = 300
-    grid_height: int | None = None  # None: the cell's 96 x 128
-    grid_width: int | None = None
-    camera_height: int | None = None  # None: the D415's 480 x 640
+    num_scenes: int | None = None
+    map_height: int | None = None  # None: the cell's 96 x 128 (48 x 64 with --quick)
+    map_width: int | None = None
+    camera_height: int | None = None  # None: the D415's 480 x 640 (240 x 320 with --quick)
     camera_width: int | None = None
     # Offline and online training.
-    offline_steps: int = 4000
-    online_steps: int = 3000
-    checkpoint_every: int = 500
+    offline_steps: int | None = None
+    online_steps: int | None = None
+    checkpoint_every: int | None = None
     train_ratio: float = 6.0
     # Share of learner steps on batches of the pretraining data (dense targets) instead of grasps.
     # Not in the paper. On the twin (MV, 2 hard evaluation scenes) 600 online steps on grasps alone
-    # took the offline policy from 24 % to 14 % grasp success; with half the steps offline (measured
-    # with the actor still trained at every pixel) 28 %; epistemic UCB with it: 30 % after 1500 steps (10 scenes).
+    # took the offline policy from 0.24 to 0.14 grasp success; with half the steps offline (measured
+    # with the actor still trained at every pixel) 0.28; epistemic UCB with it: 0.30 after 1500 steps (10 scenes).
+    # (No percent sign in these lines: draccus makes them the --help text, which argparse formats with it.)
     offline_fraction: float = 0.5
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])
-    quantiles: list[int] = field(default_factory=lambda: [10, 20, 100])
+    quantiles: list[int] | None = None
     online_task: str = "hard"
     online_min_objects: int = 10
     online_max_objects: int = 17
     # Evaluation.
-    eval_scene_seeds: list[int] = field(default_factory=lambda: list(DEFAULT_SCENE_SEEDS))
+    eval_scene_seeds: list[int] | None = None
     eval_repeats: int = 1
     eval_num_objects: int = 17
-    eval_max_attempts: int = 25
+    eval_max_attempts: int | None = None
     seed: int = 0
     num_cpus: int = 2
 
     def __post_init__(self):
         if self.experiment not in EXPERIMENTS:
             raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.experiment!r}")
-        if self.quick:
-            apply_quick(self)
+        if (self.map_height is None) != (self.map_width is None):
+            raise ValueError("Give both --map_height and --map_width, or neither")
+        for name, value in SCALES["quick" if self.quick else "paper"].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
         self.work_dir = Path(self.work_dir)
 
-
-# --quick: what changes where the user kept the default.
-QUICK = {
-    "work_dir": Path("results/ablate_quick"),
-    "num_scenes": 20,
-    "grid_height": 48,
-    "grid_width": 64,
-    "camera_height": 240,
-    "camera_width": 320,
-    "offline_steps": 60,
-    "online_steps": 48,
-    "checkpoint_every": 24,
-    "quantiles": [10, 20],
-    "eval_scene_seeds": [900_001],
-    "eval_max_attempts": 10,
-}
-
-
-def apply_quick(cfg: AblateConfig) -> None:
-    defaults = {f.name: (f.default_factory() if callable(f.default_factory) else f.default) for f in fields(AblateConfig)}
-    for name, value in QUICK.items():
-        if getattr(cfg, name) == defaults[name]:
-            setattr(cfg, name, value)
+    @property
+    def map_size(self) -> dict:
+        """The env flags of the map size (none: the env's default, the cell's grid)."""
+        return {"map_height": self.map_height, "map_width": self.map_width} if self.map_height else {}
 
 
 class Experiment:
@@ -124,11 +119,12 @@ class Experiment:
         self.root = cfg.work_dir
         self.out = cfg.work_dir / cfg.experiment
         self.out.mkdir(parents=True, exist_ok=True)
-        grid = (cfg.grid_height, cfg.grid_width) if cfg.grid_height else None
+        maps = (cfg.map_height, cfg.map_width) if cfg.map_height else None
         camera = (cfg.camera_height, cfg.camera_width) if cfg.camera_height else None
         self.dataset = ensure_dataset(self.root / "datasets" / "pretrain_regular", cfg.dataset_repo_id, cfg.num_scenes,
-                                      grid, camera, seed=cfg.seed, log_dir=self.root / "logs")
+                                      maps, camera, seed=cfg.seed, log_dir=self.root / "logs")
         cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width} if camera else {}
+        cam.update(cfg.map_size)
         self.online_env = UncGraspBinEnvConfig(task=cfg.online_task, num_objects=cfg.online_min_objects,
                                                max_num_objects=cfg.online_max_objects, **cam)
         self.eval_env = UncGraspBinEnvConfig(task=cfg.online_task, num_objects=cfg.eval_num_objects,
@@ -140,9 +136,9 @@ class Experiment:
         return train_offline(self.root / "offline" / name, self.dataset, self.cfg.dataset_repo_id, critic,
                              self.cfg.offline_steps, extra=extra)
 
-    def online(self, name: str, offline_path: Path, strategy: str, uncertainty: str, schedule: str) -> Path:
+    def online(self, name: str, offline_path: Path, exploration: str, uncertainty: str, schedule: str) -> Path:
         run_dir = self.root / "online" / name
-        run_online_strategy(run_dir, offline_path, self.online_env, strategy, uncertainty, schedule,
+        run_online_strategy(run_dir, offline_path, self.online_env, exploration, uncertainty, schedule,
                             online_steps=self.cfg.online_steps, checkpoint_every=self.cfg.checkpoint_every,
                             seed=self.cfg.seed, train_ratio=self.cfg.train_ratio, num_actors=self.cfg.num_actors,
                             num_cpus=self.cfg.num_cpus, offline_fraction=self.cfg.offline_fraction,
@@ -173,7 +169,8 @@ class Experiment:
                  "", "Rates in %, mean ± std over scenes x repeats.", ""]
         for heading, body in sections:
             lines += [f"## {heading}", "", body, ""]
-        cli = " ".join(sys.argv[1:]) if Path(sys.argv[0]).name in ("uncgrasp-ablate", "ablate.py") else f"--experiment={c.experiment}"
+        cli = (" ".join(sys.argv[1:]) if Path(sys.argv[0]).name in ("uncgrasp-ablate", "uncgrasp_ablate.py")
+               else f"--experiment={c.experiment}")
         lines += [f"Command: `uncgrasp-ablate {cli}`", ""]
         path = self.out / "report.md"
         path.write_text("\n".join(lines))
@@ -185,10 +182,10 @@ def run_uncertainty(exp: Experiment) -> list[tuple[str, str]]:
     for critic in exp.cfg.critics:
         offline_path = exp.offline(critic)
         finals, curves = {"offline": exp.evaluate(f"{critic}_offline", offline_path)}, {}
-        for strategy, uncertainty, schedule in UNCERTAINTY_METHODS:
-            method = method_name(strategy, uncertainty, schedule)
+        for exploration, uncertainty, schedule in UNCERTAINTY_METHODS:
+            method = method_name(exploration, uncertainty, schedule)
             name = f"{critic}_{method.replace(' ', '_')}"
-            run_dir = exp.online(name, offline_path, strategy, uncertainty, schedule)
+            run_dir = exp.online(name, offline_path, exploration, uncertainty, schedule)
             curves[method] = exp.curve(name, run_dir, finals["offline"])
             finals[method] = curves[method][-1]
         finals = {m: finals[m] for m in sorted(finals, key=TABLE_ORDER.index)}
@@ -234,16 +231,3 @@ def run_ablation(cfg: AblateConfig) -> Path:
     path = exp.report(titles[cfg.experiment], runner(exp))
     print(path.read_text())
     return path
-
-
-@parser.wrap()
-def ablate_main(cfg: AblateConfig) -> Path:
-    return run_ablation(cfg)
-
-
-def main() -> None:
-    run_command(ablate_main, bare_flags=("--quick",))
-
-
-if __name__ == "__main__":
-    main()

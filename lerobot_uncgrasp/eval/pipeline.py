@@ -35,10 +35,10 @@ def _run(cmd: list[str], log_path: Path) -> None:
         proc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
     if proc.returncode != 0:
         tail = log_path.read_text()[-3000:]
-        raise RuntimeError(f"{cmd[0]} failed with exit code {proc.returncode}; the end of {log_path}:\n{tail}")
+        raise RuntimeError(f"{' '.join(cmd[:3])} failed with exit code {proc.returncode}; the end of {log_path}:\n{tail}")
 
 
-def ensure_dataset(root: Path, repo_id: str, num_scenes: int, grid_shape: tuple[int, int] | None,
+def ensure_dataset(root: Path, repo_id: str, num_scenes: int, map_shape: tuple[int, int] | None,
                    camera_shape: tuple[int, int] | None = None, seed: int = 0, log_dir: Path | None = None,
                    config: str = "make_dataset.json") -> Path:
     """The pretraining dataset (regular objects) at `root`, made with `uncgrasp-make-dataset` if absent
@@ -46,10 +46,11 @@ def ensure_dataset(root: Path, repo_id: str, num_scenes: int, grid_shape: tuple[
     info = Path(root) / "meta" / "info.json"
     if info.exists() and json.loads(info.read_text()).get("total_episodes", 0) >= num_scenes:
         return Path(root)
-    cmd = [_bin("uncgrasp-make-dataset"), f"--config_path={CONFIGS / config}", f"--root={root}",
+    # The command's module, not its console script: the same code whatever entry points are installed.
+    cmd = [sys.executable, "-m", "lerobot_uncgrasp.scripts.uncgrasp_make_dataset", f"--config_path={CONFIGS / config}", f"--root={root}",
            f"--repo_id={repo_id}", f"--num_scenes={num_scenes}", f"--seed={seed}"]
-    if grid_shape is not None:
-        cmd += [f"--grid_height={grid_shape[0]}", f"--grid_width={grid_shape[1]}"]
+    if map_shape is not None:
+        cmd += [f"--map_height={map_shape[0]}", f"--map_width={map_shape[1]}"]
     if camera_shape is not None:
         cmd += [f"--camera_height={camera_shape[0]}", f"--camera_width={camera_shape[1]}"]
     _run(cmd, Path(log_dir or Path(root).parent) / f"make_dataset_{Path(root).name}.log")
@@ -75,26 +76,31 @@ def train_offline(output_dir: Path, dataset_root: Path, dataset_repo_id: str, cr
     return last
 
 
-def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, strategy: str, uncertainty: str = "epistemic",
+def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, exploration: str, uncertainty: str = "epistemic",
                         schedule: str = "cosine", online_steps: int = 3000, checkpoint_every: int = 500, seed: int = 0,
                         progress: bool = True, **overrides) -> dict:
-    """One `uncgrasp-online` run from an offline checkpoint (resumes / skips when already done)."""
+    """One `uncgrasp-online` run from an offline checkpoint (resumes / skips when already done), exploring
+    as `exploration` / `uncertainty` / `schedule` say; a cosine delta decays over the run's `online_steps`.
+
+    The method goes into the policy config the way `--policy.exploration=...` typed after
+    `--policy.path` would (its own fields, applied over the checkpoint's config)."""
     from lerobot.configs.policies import PreTrainedConfig
 
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
 
-    policy_cfg = PreTrainedConfig.from_pretrained(str(policy_path))
+    method = [f"--exploration={exploration}", f"--uncertainty={uncertainty}", f"--ucb_schedule={schedule}",
+              f"--ucb_schedule_steps={online_steps}"]
+    policy_cfg = PreTrainedConfig.from_pretrained(str(policy_path), cli_overrides=method)
     policy_cfg.pretrained_path = Path(policy_path)
-    cfg = OnlineConfig(policy=policy_cfg, env=env_cfg, output_dir=Path(output_dir), strategy=strategy,
-                       uncertainty=uncertainty, ucb_schedule=schedule, online_steps=online_steps,
+    cfg = OnlineConfig(policy=policy_cfg, env=env_cfg, output_dir=Path(output_dir), online_steps=online_steps,
                        checkpoint_every=checkpoint_every, seed=seed, progress=progress, **overrides)
     return run_online(cfg)
 
 
-def method_name(strategy: str, uncertainty: str = "epistemic", schedule: str = "fixed") -> str:
-    if strategy != "ucb":
-        return strategy
+def method_name(exploration: str, uncertainty: str = "epistemic", schedule: str = "fixed") -> str:
+    if exploration != "ucb":
+        return exploration
     return f"{uncertainty}" + (" adaptive" if schedule == "cosine" else "")
 
 

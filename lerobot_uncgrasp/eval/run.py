@@ -1,4 +1,4 @@
-"""`uncgrasp-eval`: the evaluation protocol on predefined twin scenes.
+"""The evaluation protocol on predefined twin scenes (`uncgrasp-eval`: `scripts/uncgrasp_eval.py`).
 
     uncgrasp-eval --policy.path=<checkpoint>/pretrained_model --env.task=hard \
         --scene_seeds='[900001,900002]' --output_dir=outputs/eval/online
@@ -26,7 +26,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 from tqdm import tqdm
 
-from lerobot_uncgrasp.cli import policy_config_from_path, run_command
+from lerobot_uncgrasp.cli import policy_config_from_path
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
 from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure
@@ -88,6 +88,12 @@ class UncGraspEvalConfig:
             raise ValueError("Give --output_dir")
 
 
+        if self.policy is not None and (self.policy.map_height, self.policy.map_width) != (self.env.map_height, self.env.map_width):
+            raise ValueError(
+                f"The env serves {self.env.map_height}x{self.env.map_width} maps, the policy reads "
+                f"{self.policy.map_height}x{self.policy.map_width}: give --env.map_height={self.policy.map_height} "
+                f"--env.map_width={self.policy.map_width}"
+            )
 # -- the graspers: what turns the current maps into a grasp ------------------------------------------
 
 
@@ -171,15 +177,14 @@ def make_grasper(path: str, device: str = "cpu", seed: int = 0):
 
 
 def _env_for(env_cfg: EnvConfig, map_shape: tuple[int, int] | None):
-    import copy
-
     from lerobot_uncgrasp.online.actor import make_grasp_env
 
-    cfg = copy.deepcopy(env_cfg)
-    if map_shape is not None and (cfg.map_height, cfg.map_width) != tuple(map_shape):
-        cfg.map_height, cfg.map_width = map_shape  # the maps the policy was trained on
-        cfg.__post_init__()
-    return make_grasp_env(cfg)
+    if map_shape is not None and (env_cfg.map_height, env_cfg.map_width) != tuple(map_shape):
+        raise ValueError(
+            f"The env serves {env_cfg.map_height}x{env_cfg.map_width} maps, the policy was trained on "
+            f"{map_shape[0]}x{map_shape[1]}: give --env.map_height={map_shape[0]} --env.map_width={map_shape[1]}"
+        )
+    return make_grasp_env(env_cfg)
 
 
 def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: int = 1, map_dir: Path | None = None,
@@ -302,18 +307,3 @@ def run_eval(cfg: UncGraspEvalConfig) -> dict:
         return final
     return evaluate(cfg.policy_path, cfg.env, cfg.scene_seeds, out, cfg.repeats, cfg.map_scenes, device=cfg.device,
                     seed=cfg.seed, progress=cfg.progress)
-
-
-@parser.wrap()
-def eval_main(cfg: UncGraspEvalConfig) -> dict:
-    metrics = run_eval(cfg)
-    print(json.dumps({k: v for k, v in metrics.items() if k not in ("per_episode", "curve", "reference")}, indent=2))
-    return metrics
-
-
-def main() -> None:
-    run_command(eval_main)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,8 +1,12 @@
 """The online run's configuration: a draccus dataclass like LeRobot's TrainPipelineConfig.
 
-`uncgrasp-online --config_path=configs/online_mv_ucb_epistemic_cosine.json --output_dir=...`
-or flags: `--policy.path=<offline checkpoint> --env.type=uncgrasp_bin --env.task=hard
---strategy=ucb --uncertainty=epistemic --ucb_schedule=cosine --online_steps=3000`.
+`uncgrasp-online --config_path=configs/online_ucb_epistemic_cosine.json --output_dir=...`
+or flags: `--policy.path=<offline checkpoint> --policy.exploration=ucb --policy.uncertainty=epistemic
+--policy.ucb_schedule=cosine --env.type=uncgrasp_bin --env.task=hard --online_steps=3000`.
+
+How the actors explore is the policy's (`--policy.exploration/uncertainty/ucb_ratio/ucb_schedule`,
+`UncGraspConfig`), and so is the learners' bootstrap (`--policy.bootstrap/bootstrap_prob`); this
+config names only what belongs to the run: whether it learns and explores, its length, pace and engine.
 """
 
 from __future__ import annotations
@@ -17,7 +21,6 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_uncgrasp.cli import policy_config_from_path
-from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.registry import register_all
 
 register_all()  # the "uncgrasp" policy and the "uncgrasp_bin" env must be known before parsing
@@ -26,15 +29,21 @@ logger = logging.getLogger(__name__)
 
 
 @dataclass
-class OnlineConfig(ExplorationSettings):
+class OnlineConfig:
     # The policy to start from: `--policy.path=<offline checkpoint>/pretrained_model`, or
-    # `--policy.type=uncgrasp` for a fresh one (a smoke test, not the paper).
+    # `--policy.type=uncgrasp` for a fresh one (a smoke test, not the paper). Its exploration
+    # fields say how the actors explore; a cosine delta decays over `policy.ucb_schedule_steps`.
     policy: PreTrainedConfig | None = None
     env: EnvConfig | None = None
     output_dir: Path | None = None
 
-    # Exploration: --strategy, --uncertainty, --ucb_schedule, --ucb_ratio (ExplorationSettings);
-    # a cosine delta decays over `online_steps`.
+    # `learn=false`: no learners, the actors only collect `collect_grasps` grasps with the policy as
+    # it is; with `explore=false` as well that is the offline baseline (greedy, never updated).
+    learn: bool = True
+    # `explore=false`: the actors act greedily (argmax Q with the mean action) instead of exploring
+    # the way the policy's `exploration` says.
+    explore: bool = True
+    collect_grasps: int = 100
 
     # Learning: `online_steps` training steps per learner (one learner per ensemble agent), at
     # `train_ratio` steps per collected grasp; the grasp budget follows (3000 / 6 = 500 grasps).
@@ -46,15 +55,10 @@ class OnlineConfig(ExplorationSettings):
     checkpoint_every: int = 500
     # How many grasps the actors may run ahead of the learners before they are throttled.
     max_lead_grasps: int = 2
-    # Bootstrap of each learner's view of the replay: `poisson` (Poisson(1) weights per
-    # transition), `bernoulli` (each transition kept with p=0.5) or `none` (plain uniform).
-    bootstrap: str = "poisson"
     # Mix offline data (dense targets from the pretraining dataset) into learner steps.
     offline_dataset_repo_id: str | None = None
     offline_dataset_root: str | None = None
     offline_fraction: float = 0.0
-    # For strategy `offline` (no learners): how many grasps to collect.
-    offline_grasps: int = 100
 
     # Acting: one actor per cell or twin.
     num_actors: int = 1
@@ -79,6 +83,13 @@ class OnlineConfig(ExplorationSettings):
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
+            if self.policy is not None:
+                # draccus built a policy from the config file's `policy` section (it has no `path`),
+                # and the checkpoint at --policy.path would silently replace it.
+                raise ValueError(
+                    f"--policy.path={policy_path} and a config file whose `policy` section has no `path`: put the "
+                    "path into that section (`\"policy\": {\"path\": ..., \"ucb_schedule\": ...}`) or drop the section"
+                )
             self.policy = policy_config_from_path(policy_path)
         if self.output_dir is not None:
             self.output_dir = Path(self.output_dir)
@@ -90,14 +101,21 @@ class OnlineConfig(ExplorationSettings):
     def validate(self) -> None:
         if self.policy is None:
             raise ValueError("No policy: give --policy.path=<offline checkpoint> (or --policy.type=uncgrasp)")
+        if self.policy.type != "uncgrasp":
+            raise ValueError(f"uncgrasp-online trains the uncgrasp policy, got policy type {self.policy.type!r}")
         if self.env is None:
             raise ValueError("No env: give --env.type=uncgrasp_bin --env.task=hard (or a config with an env)")
         if self.output_dir is None:
             raise ValueError("Give --output_dir: checkpoints, the replay and logs go there, and a rerun resumes from it")
-        self.validate_exploration()
-        if self.bootstrap not in ("poisson", "bernoulli", "none"):
-            raise ValueError(f"bootstrap must be poisson, bernoulli or none, got {self.bootstrap!r}")
-        for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus"):
+        env_maps = (getattr(self.env, "map_height", None), getattr(self.env, "map_width", None))
+        policy_maps = (self.policy.map_height, self.policy.map_width)
+        if env_maps[0] is not None and env_maps != policy_maps:
+            raise ValueError(
+                f"The env serves {env_maps[0]}x{env_maps[1]} maps, the policy reads {policy_maps[0]}x{policy_maps[1]}: "
+                f"give --env.map_height={policy_maps[0]} --env.map_width={policy_maps[1]}"
+            )
+        for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus",
+                     "collect_grasps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not self.train_ratio > 0:
@@ -106,16 +124,21 @@ class OnlineConfig(ExplorationSettings):
             raise ValueError(f"offline_fraction must be in [0, 1), got {self.offline_fraction}")
         if self.offline_fraction > 0 and not (self.offline_dataset_repo_id or self.offline_dataset_root):
             raise ValueError("offline_fraction > 0 needs offline_dataset_repo_id or offline_dataset_root")
-        if self.policy.type != "uncgrasp":
-            raise ValueError(f"uncgrasp-online trains the uncgrasp policy, got policy type {self.policy.type!r}")
+        if self.learn and self.policy.ucb_schedule == "cosine" and self.policy.ucb_schedule_steps != self.online_steps:
+            logger.warning(
+                "delta decays over policy.ucb_schedule_steps=%d learner steps, the run has online_steps=%d; "
+                "give --policy.ucb_schedule_steps=%d to decay it over the run",
+                self.policy.ucb_schedule_steps, self.online_steps, self.online_steps,
+            )
 
     @property
-    def learns(self) -> bool:
-        return self.strategy != "offline"
+    def strategy_name(self) -> str:
+        """How the actors choose grasps (`ucb/epistemic/cosine`, `sac`, `greedy`), for logs and episodes."""
+        return self.policy.exploration_name(self.explore)
 
     @property
     def max_grasps(self) -> int:
         """The grasp budget: enough grasps for `online_steps` at `train_ratio`."""
-        if not self.learns:
-            return self.offline_grasps
+        if not self.learn:
+            return self.collect_grasps
         return math.ceil(self.online_steps / self.train_ratio)

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import torch
 
-from lerobot_uncgrasp.online.config import OnlineConfig
-
 
 def build_ensemble(policy_cfg, pretrained_path: str | Path | None = None, device: str = "cpu"):
     """The N-agent UncGraspPolicy, loaded from `pretrained_path` (a `pretrained_model` folder) if given."""
@@ -47,11 +45,6 @@ def make_processors(policy_cfg, pretrained_path: str | Path | None):
     from lerobot_uncgrasp.policy.processor_uncgrasp import make_uncgrasp_pre_post_processors
 
     return make_uncgrasp_pre_post_processors(policy_cfg)
-
-
-def online_policy_config(cfg: OnlineConfig):
-    """The policy config of the run, with its exploration settings written in."""
-    return cfg.apply_to(copy.deepcopy(cfg.policy), cfg.online_steps)
 
 
 def cpu_state(state: dict) -> dict:

@@ -24,15 +24,21 @@ from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter,
 logger = logging.getLogger(__name__)
 
 
-def bootstrap_weights(indices: np.ndarray, agent: int, kind: str, seed: int) -> np.ndarray:
-    """Per-transition weights of one agent's bootstrap view; deterministic in (seed, agent, index),
-    so a restarted learner or replay sees the same view."""
+def bootstrap_weights(indices: np.ndarray, agent: int, kind: str, seed: int, prob: float = 0.5) -> np.ndarray:
+    """Per-transition weights of one agent's bootstrap view, as the policy's `bootstrap` and
+    `bootstrap_prob` say: Poisson(1), or a transition kept with probability `prob` (weight 1/prob,
+    so the mean weight is 1), or 1. Deterministic in (seed, agent, index), so a restarted learner
+    or replay sees the same view."""
     if kind == "none":
         return np.ones(len(indices))
+    if kind not in ("poisson", "bernoulli"):
+        raise ValueError(f"bootstrap must be poisson, bernoulli or none, got {kind!r}")
+    if not 0 < prob <= 1:
+        raise ValueError(f"bootstrap_prob must be in (0, 1], got {prob}")
     out = np.empty(len(indices))
     for n, i in enumerate(indices):
         rng = np.random.default_rng([seed, agent, int(i)])
-        out[n] = rng.poisson(1.0) if kind == "poisson" else 2.0 * rng.integers(0, 2)
+        out[n] = rng.poisson(1.0) if kind == "poisson" else float(rng.random() < prob) / prob
     return out
 
 
@@ -49,6 +55,7 @@ class Replay:
         max_lead_grasps: int = 2,
         max_grasps: int | None = None,
         bootstrap: str = "poisson",
+        bootstrap_prob: float = 0.5,
         seed: int = 0,
         repo_id_prefix: str = "local/uncgrasp_replay",
     ):
@@ -58,7 +65,7 @@ class Replay:
         self.train_ratio = float(train_ratio)
         self.max_lead_grasps = int(max_lead_grasps)
         self.max_grasps = max_grasps
-        self.bootstrap = bootstrap
+        self.bootstrap, self.bootstrap_prob = bootstrap, float(bootstrap_prob)
         self.seed = seed
         self.learner_steps = dict.fromkeys(range(num_agents), 0)
         self.learners_active = num_agents > 0
@@ -91,7 +98,8 @@ class Replay:
         self._recent.append(bool(a.success))
         self._errors += int(a.error)
         i = len(self._reward) - 1
-        w = np.array([bootstrap_weights(np.array([i]), j, self.bootstrap, self.seed)[0] for j in range(self.num_agents)])
+        w = np.array([bootstrap_weights(np.array([i]), j, self.bootstrap, self.seed, self.bootstrap_prob)[0]
+                      for j in range(self.num_agents)])
         self._weights = np.concatenate([self._weights, w[:, None]], axis=1)
 
     def add(self, actor_id: int, seq: int, attempt: GraspAttempt) -> int:

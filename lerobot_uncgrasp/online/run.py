@@ -1,7 +1,7 @@
-"""`uncgrasp-online`: Ape-X-style online grasp learning on Ray.
+"""Ape-X-style online grasp learning on Ray (the `uncgrasp-online` command: `scripts/uncgrasp_online.py`).
 
-    uncgrasp-online --config_path=configs/online_mv_ucb_epistemic_cosine.json \
-        --policy.path=outputs/offline_mv/checkpoints/last/pretrained_model --output_dir=outputs/online_mv
+    uncgrasp-online --config_path=configs/online_ucb_epistemic_cosine.json \
+        --policy.path=outputs/train/offline_mv/checkpoints/last/pretrained_model --output_dir=outputs/online_mv
 
 Actors (one per twin or cell) act with the ensemble and append every attempt to the replay; one
 learner per ensemble agent trains on its own bootstrap view at `train_ratio` steps per grasp; a
@@ -17,15 +17,12 @@ import math
 import time
 from pathlib import Path
 
-from lerobot.configs import parser
-
-from lerobot_uncgrasp.cli import run_command
 from lerobot_uncgrasp.online.actor import make_grasp_actor
 from lerobot_uncgrasp.online.checkpoint import last_checkpoint, save_online_checkpoint
 from lerobot_uncgrasp.online.config import OnlineConfig
 from lerobot_uncgrasp.online.learner import make_learner_actor
 from lerobot_uncgrasp.online.parameters import make_parameter_buffer_actor
-from lerobot_uncgrasp.online.policies import build_ensemble, make_processors, online_policy_config
+from lerobot_uncgrasp.online.policies import build_ensemble, make_processors
 from lerobot_uncgrasp.online.replay import make_replay_actor
 from lerobot_uncgrasp.policy.uncertainty import ucb_delta
 
@@ -60,7 +57,7 @@ def _start_ray(cfg: OnlineConfig) -> bool:
 
 def _cpus_needed(cfg: OnlineConfig, learners_on_gpus: bool = False) -> float:
     """Ray CPUs the run's processes ask for: 0.5 per actor and per CPU learner."""
-    learners = cfg.policy.ensemble_size if cfg.learns and not learners_on_gpus else 0
+    learners = cfg.policy.ensemble_size if cfg.learn and not learners_on_gpus else 0
     return 0.5 * (cfg.num_actors + learners)
 
 
@@ -75,6 +72,13 @@ def _learner_resources(cfg: OnlineConfig, num_agents: int) -> tuple[float, str]:
     if cfg.learner_device == "cuda":
         raise RuntimeError("learner_device=cuda but the Ray cluster has no GPU")
     return 0.0, "cpu"
+
+
+def _exploring_delta(policy_cfg, explore: bool, step: int) -> float:
+    """The UCB ratio the actors explore with when the slowest learner is at `step` (0 unless UCB explores)."""
+    if not explore or policy_cfg.exploration != "ucb":
+        return 0.0
+    return ucb_delta(policy_cfg.ucb_schedule, policy_cfg.ucb_ratio, step, policy_cfg.ucb_schedule_steps)
 
 
 class _Logger:
@@ -107,13 +111,8 @@ def run_online(cfg: OnlineConfig) -> dict:
     cfg.validate()
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    policy_cfg = online_policy_config(cfg)
+    policy_cfg = cfg.policy
     N = policy_cfg.ensemble_size
-    env_shape = (getattr(cfg.env, "map_height", None), getattr(cfg.env, "map_width", None))
-    if env_shape[0] is not None and env_shape != (policy_cfg.map_height, policy_cfg.map_width):
-        logger.info("env maps %s -> the policy's %dx%d", env_shape, policy_cfg.map_height, policy_cfg.map_width)
-        cfg.env.map_height, cfg.env.map_width = policy_cfg.map_height, policy_cfg.map_width
-        cfg.env.__post_init__()
     resume = last_checkpoint(out)
     start_step, init_path, optimizer_dirs = 0, cfg.policy.pretrained_path, {}
     if resume is not None:
@@ -121,7 +120,7 @@ def run_online(cfg: OnlineConfig) -> dict:
         init_path = ckpt / "pretrained_model"
         optimizer_dirs = {j: ckpt / "training_state" / f"learner_{j}" for j in range(N)}
         logger.info("Resuming from %s (learner step %d)", ckpt, start_step)
-    if cfg.learns and start_step >= cfg.online_steps:
+    if cfg.learn and start_step >= cfg.online_steps:
         logger.info("%s already finished %d online steps", out, start_step)
         summary_path = out / "online_summary.json"
         return json.loads(summary_path.read_text()) if summary_path.exists() else {"step": start_step}
@@ -136,11 +135,12 @@ def run_online(cfg: OnlineConfig) -> dict:
             root=str(out / "replay"),
             grid_shape=grid_shape,
             num_actors=cfg.num_actors,
-            num_agents=N if cfg.learns else 0,
+            num_agents=N if cfg.learn else 0,
             train_ratio=cfg.train_ratio,
             max_lead_grasps=cfg.max_lead_grasps,
             max_grasps=cfg.max_grasps,
-            bootstrap=cfg.bootstrap,
+            bootstrap=policy_cfg.bootstrap,
+            bootstrap_prob=policy_cfg.bootstrap_prob,
             seed=cfg.seed,
         )
         params = make_parameter_buffer_actor(N)
@@ -149,7 +149,7 @@ def run_online(cfg: OnlineConfig) -> dict:
             replay.report_learner_step.remote(j, start_step)
 
         learners, learner_runs = {}, {}
-        if cfg.learns:
+        if cfg.learn:
             num_gpus, device = _learner_resources(cfg, N)
             offline = {"repo_id": cfg.offline_dataset_repo_id, "root": cfg.offline_dataset_root}
             for j in range(N):
@@ -187,7 +187,7 @@ def run_online(cfg: OnlineConfig) -> dict:
                 replay=replay,
                 params=params,
                 explore=cfg.explore,
-                strategy=cfg.strategy_name(),
+                strategy=cfg.strategy_name,
                 scene_seed=cfg.scene_seed,
                 torch_threads=cfg.torch_threads,
                 policy_step=start_step,
@@ -201,8 +201,8 @@ def run_online(cfg: OnlineConfig) -> dict:
         t_start = time.time()
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.online_steps if cfg.learns else cfg.max_grasps, initial=start_step if cfg.learns else grasps_at_start,
-                   desc=f"online {cfg.strategy_name()}", disable=not cfg.progress, dynamic_ncols=True)
+        bar = tqdm(total=cfg.online_steps if cfg.learn else cfg.max_grasps, initial=start_step if cfg.learn else grasps_at_start,
+                   desc=f"online {cfg.strategy_name}", disable=not cfg.progress, dynamic_ncols=True)
         last_checkpoint_step = start_step
         while learner_runs or actor_runs:
             done, _ = ray.wait(list(learner_runs) + list(actor_runs), num_returns=1, timeout=cfg.log_every_s)
@@ -224,7 +224,7 @@ def run_online(cfg: OnlineConfig) -> dict:
                         learner_runs[learners[who].run.remote(cfg.online_steps)] = who
                     else:
                         actor_runs[actors[who].run.remote()] = who
-            if cfg.learns and not learner_runs:
+            if cfg.learn and not learner_runs:
                 replay.stop.remote()  # learners done: the actors finish their grasp and stop
             # checkpoints the learners have all deposited
             while (snap := ray.get(params.take_snapshot.remote())) is not None:
@@ -242,16 +242,16 @@ def run_online(cfg: OnlineConfig) -> dict:
             new_grasps = stats["grasps"] - grasps_at_start
             values = {
                 "grasps": stats["grasps"],
-                "ratio": (sum(steps) / len(steps) - start_step) / new_grasps if cfg.learns and new_grasps else float("nan"),
+                "ratio": (sum(steps) / len(steps) - start_step) / new_grasps if cfg.learn and new_grasps else float("nan"),
                 "success_rate": stats["recent_success_rate"],
-                "delta": ucb_delta(cfg.ucb_schedule, cfg.ucb_ratio, slowest, cfg.online_steps) if cfg.strategy == "ucb" else 0.0,
+                "delta": _exploring_delta(policy_cfg, cfg.explore, slowest),
                 "errors": stats["errors"],
             }
             losses = [i.get("loss") for i in pstatus["infos"].values() if "loss" in i]
             if losses:
                 values["loss"] = sum(losses) / len(losses)
             log.log(slowest, {**values, "time": time.time() - t_start})
-            bar.n = slowest if cfg.learns else stats["grasps"]
+            bar.n = slowest if cfg.learn else stats["grasps"]
             bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in values.items()}, refresh=True)
         bar.close()
 
@@ -261,7 +261,7 @@ def run_online(cfg: OnlineConfig) -> dict:
         new_grasps = stats["grasps"] - grasps_at_start
         learner_steps = [r.get("step", start_step) - start_step for r in results["learners"].values()]
         summary = {
-            "strategy": cfg.strategy_name(),
+            "strategy": cfg.strategy_name,
             "grasps": stats["grasps"],
             "grasps_this_session": new_grasps,
             "successes": stats["successes"],
@@ -286,15 +286,3 @@ def run_online(cfg: OnlineConfig) -> dict:
         if started_ray:
             ray.shutdown()
 
-
-@parser.wrap()
-def online_main(cfg: OnlineConfig) -> dict:
-    return run_online(cfg)
-
-
-def main() -> None:
-    run_command(online_main)
-
-
-if __name__ == "__main__":
-    main()

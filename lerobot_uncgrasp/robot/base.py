@@ -30,8 +30,8 @@ class SuctionCellRobot(Robot):
         self.config = config
         self.cell = load_cell(config.cell)
         grid = self.cell.grid
-        if config.grid_height is not None:
-            grid = grid.resized(config.grid_height, config.grid_width)
+        if config.map_height is not None:
+            grid = grid.resized(config.map_height, config.map_width)
         self.grid = grid
         self.last_outcome: GraspOutcome | None = None
         # The maps of the last observation since the last executed grasp: a grasp must lie on that

@@ -1,8 +1,9 @@
-"""`uncgrasp-calibrate`: hand-eye calibration (ChArUco board on the flange, fixed D415) and the empty-bin height map.
+"""Hand-eye calibration (ChArUco board on the flange, fixed D415) and the empty-bin height map
+(`uncgrasp-calibrate`: `scripts/uncgrasp_calibrate.py`).
 
-    uncgrasp-calibrate board --out board.png            # print this, mount it on the flange
-    uncgrasp-calibrate hand-eye [--cell NAME] [--robot-ip IP]
-    uncgrasp-calibrate empty-bin [--cell NAME] [--robot-ip IP] [--frames 10]
+    uncgrasp-calibrate board --out=board.png            # print this, mount it on the flange
+    uncgrasp-calibrate hand-eye [--cell=NAME] [--robot_ip=IP]
+    uncgrasp-calibrate empty-bin [--cell=NAME] [--robot_ip=IP] [--frames=10]
     uncgrasp-calibrate empty-bin --sim                  # the twin's empty bin (no hardware)
 
 Both write into the cell folder (`robots/<cell>/`), which the real cell and the twin read:
@@ -18,7 +19,6 @@ fed the inverted arm poses (its eye-in-hand solver then returns camera -> base).
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 from dataclasses import dataclass
@@ -29,7 +29,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec, load_cell
+from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec
 from lerobot_uncgrasp.robot.settings import CharucoSettings, RobotSettings
 
 logger = logging.getLogger(__name__)
@@ -181,54 +181,3 @@ def record_empty_bin(robot, frames: int = 10) -> Path:
 
     maps = [observation_to_maps(robot.get_observation()) for _ in range(frames)]
     return write_empty_bin(robot.cell.directory, empty_bin_height(maps))
-
-
-def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    p = argparse.ArgumentParser(prog="uncgrasp-calibrate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("what", choices=("board", "hand-eye", "empty-bin"))
-    p.add_argument("--cell", default="franka_suction_cell", help="cell name under robots/ or a cell folder")
-    p.add_argument("--robot-ip", default=None)
-    p.add_argument("--frames", type=int, default=10)
-    p.add_argument("--sim", action="store_true", help="empty-bin: use the twin instead of the real cell")
-    p.add_argument("--out", type=Path, default=Path("charuco_board.png"))
-    args = p.parse_args(argv)
-    from lerobot_uncgrasp.robot.settings import load_robot_settings
-
-    cell = load_cell(args.cell)
-    if args.what == "board":
-        cv2.imwrite(str(args.out), board_image(load_robot_settings(cell.directory).charuco))
-        print(args.out)
-        return 0
-    if args.sim:
-        if args.what != "empty-bin":
-            raise SystemExit("The twin has no board to calibrate against; --sim works for empty-bin only")
-        from lerobot_uncgrasp.sim.scene import BinScene
-
-        scene = BinScene(cell=cell)
-        scene.reset(seed=0, num_objects=1)
-        print(write_empty_bin(cell.directory, empty_bin_height([scene.empty_bin_maps()])))
-        scene.close()
-        return 0
-    from lerobot.robots.utils import make_robot_from_config
-
-    from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
-
-    # LeRobot's factory finds the robot class by name: calibration never imports the robot module,
-    # which imports calibration (robot.calibrate()).
-    robot = make_robot_from_config(FrankaSuctionCellConfig(cell=str(cell.directory), robot_ip=args.robot_ip))
-    robot.connect(calibrate=False)
-    try:
-        if args.what == "hand-eye":
-            r = calibrate_hand_eye_on_robot(robot)
-            print(json.dumps({"T_base_camera": r.T_base_camera.round(4).tolist(), "residual_mm": r.residual_mm, "poses": r.num_poses}))
-        else:
-            input("Empty the bin, then press Enter ")
-            print(record_empty_bin(robot, args.frames))
-    finally:
-        robot.disconnect()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

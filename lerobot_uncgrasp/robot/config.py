@@ -27,14 +27,14 @@ class SuctionCellConfig(RobotConfig):
     # The cell: a folder name under robots/ or a path to a cell folder or its cell.json.
     cell: str = DEFAULT_CELL
     # Grid of the top-down maps; None keeps the cell's (96 x 128). Must keep square cells.
-    grid_height: int | None = None
-    grid_width: int | None = None
+    map_height: int | None = None
+    map_width: int | None = None
     # Also return the raw camera color and depth frames in every observation.
     include_camera_frames: bool = True
 
     def __post_init__(self):
-        if (self.grid_height is None) != (self.grid_width is None):
-            raise ValueError("Set both grid_height and grid_width, or neither")
+        if (self.map_height is None) != (self.map_width is None):
+            raise ValueError("Set both map_height and map_width, or neither")
         super().__post_init__()
 
 

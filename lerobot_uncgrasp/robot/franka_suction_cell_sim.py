@@ -54,7 +54,7 @@ class FrankaSuctionCellSim(SuctionCellRobot):
         self.scene = BinScene(
             SceneConfig(
                 mode=c.mode, object_set=c.object_set, num_objects=(n, n), camera_width=c.camera_width,
-                camera_height=c.camera_height, grid_height=self.grid.height, grid_width=self.grid.width,
+                camera_height=c.camera_height, map_height=self.grid.height, map_width=self.grid.width,
             ),
             cell=self.cell,
         )

@@ -1,9 +1,12 @@
-"""`uncgrasp-record`: drive the cell (real or twin) with a policy and a strategy, write grasp episodes.
+"""Drive the cell (real or twin) with a policy, write grasp episodes (`uncgrasp-record`: `scripts/uncgrasp_record.py`).
 
     uncgrasp-record --robot.type=franka_suction_cell_sim --policy_path=outputs/train/x/checkpoints/last/pretrained_model \\
         --repo_id=user/grasps --num_bins=2 --strategy=ucb --uncertainty=epistemic --ucb_schedule=cosine
     uncgrasp-record --robot.type=franka_suction_cell --robot.robot_ip=172.16.0.2 --policy_path=user/uncgrasp-policy \\
         --repo_id=user/real_grasps --operator_labels=true --push_to_hub=true --sync_every_min=10
+
+How the policy explores is its own config's (`--policy.exploration/uncertainty/ucb_ratio/ucb_schedule`,
+a cosine delta decaying over `--policy.ucb_schedule_steps` attempts); `--explore=false` acts greedily.
 
 One LeRobot episode is one bin, one frame one grasp attempt, written with the crash-safe
 `lerobot_uncgrasp.datasets.episodes.GraspEpisodeWriter` (color and height maps, valid mask, optional raw
@@ -38,12 +41,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from lerobot.configs import parser
+from lerobot.configs.policies import PreTrainedConfig
 from lerobot.robots.config import RobotConfig
 from tqdm import tqdm
 
 import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots with draccus)
 from lerobot_uncgrasp.cell.grasp import GraspRefused
-from lerobot_uncgrasp.exploration import ExplorationSettings
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
 from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
 
@@ -53,18 +57,19 @@ KeySource = Callable[[str], str | None]  # prompt -> the key the operator presse
 
 
 @dataclass
-class RecordGraspsConfig(ExplorationSettings):
+class RecordGraspsConfig:
     robot: RobotConfig
-    # A `pretrained_model` folder, a training run folder, or a Hub repo id of an uncgrasp policy.
-    policy_path: str = ""
+    # `--policy.path=`: a `pretrained_model` folder, a training run folder, or a Hub repo id of an
+    # uncgrasp policy; `--policy.<field>=` flags (e.g. `--policy.ucb_ratio=2`) apply on top of its config.
+    policy: PreTrainedConfig | None = None
+    policy_path: str = ""  # set from --policy.path
     repo_id: str = "local/uncgrasp_grasps"
     # Dataset folder; None: $HF_LEROBOT_HOME/<repo_id>. An existing one is appended to (resumed).
     root: str | None = None
     num_bins: int = 1
     attempts_per_bin: int = 25  # the paper's episode: 25 attempts or a clear bin
-    # Exploration: --strategy, --uncertainty, --ucb_schedule, --ucb_ratio (ExplorationSettings);
-    # a cosine delta decays over `schedule_steps` attempts.
-    schedule_steps: int = 3000
+    # false: act greedily (argmax Q with the mean action) instead of exploring as the policy says.
+    explore: bool = True
     # Ask the operator to confirm or override every success label.
     operator_labels: bool = False
     # Hub: push the dataset at the end, and/or sync it in the background every M minutes (0: off).
@@ -74,9 +79,19 @@ class RecordGraspsConfig(ExplorationSettings):
     device: str = "cpu"
 
     def __post_init__(self):
-        self.validate_exploration()
+        path = parser.get_path_arg("policy")
+        if path:
+            from lerobot_uncgrasp.cli import policy_config_from_path
+            from lerobot_uncgrasp.hub.transfer import pull_checkpoint
+
+            self.policy_path = path
+            self.policy = policy_config_from_path(str(pull_checkpoint(path)))
         if self.num_bins < 1 or self.attempts_per_bin < 1:
             raise ValueError("num_bins and attempts_per_bin must be at least 1")
+
+    @classmethod
+    def __get_path_fields__(cls) -> list[str]:
+        return ["policy"]
 
 
 def terminal_keys(prompt: str, timeout_s: float | None = None) -> str | None:
@@ -114,7 +129,7 @@ def load_policy(policy_path: str, cfg: RecordGraspsConfig):
     from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
 
     path = pull_checkpoint(policy_path)
-    policy_cfg = cfg.apply_to(UncGraspConfig.from_pretrained(str(path)), cfg.schedule_steps)
+    policy_cfg = copy.deepcopy(cfg.policy) if cfg.policy is not None else UncGraspConfig.from_pretrained(str(path))
     policy_cfg.device = cfg.device
     policy = UncGraspPolicy.from_pretrained(str(path), config=policy_cfg).to(cfg.device).eval()
     pre, post = make_processors(policy.config, path)
@@ -147,7 +162,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
     from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter
 
     if not cfg.policy_path and policy is None:
-        raise ValueError("Give --policy_path (a pretrained_model folder, a run folder or a Hub repo id)")
+        raise ValueError("Give --policy.path (a pretrained_model folder, a run folder or a Hub repo id)")
     robot = robot if robot is not None else make_robot_from_config(cfg.robot)
     policy, pre, post = policy if policy is not None else load_policy(cfg.policy_path, cfg)
     keys = keys if keys is not None else terminal_keys

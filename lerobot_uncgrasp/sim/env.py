@@ -32,8 +32,8 @@ class UncGraspBinEnv(gym.Env):
         mode: str = "floating",
         num_objects: int | tuple[int, int] = (10, 17),
         max_attempts: int = 25,
-        grid_height: int = 96,
-        grid_width: int = 128,
+        map_height: int = 96,
+        map_width: int = 128,
         camera_width: int = 640,
         camera_height: int = 480,
         render_mode: str | None = "rgb_array",
@@ -56,7 +56,7 @@ class UncGraspBinEnv(gym.Env):
         cell_spec = load_cell(cell) if cell else load_cell()
         self.scene = BinScene(
             SceneConfig(mode=mode, object_set=task, num_objects=tuple(num_objects), camera_width=camera_width,
-                        camera_height=camera_height, grid_height=grid_height, grid_width=grid_width),
+                        camera_height=camera_height, map_height=map_height, map_width=map_width),
             cell=cell_spec,
         )
         self.observation_space, self.action_space = grasp_env_spaces(self.scene.grid, cell_spec)

@@ -46,8 +46,8 @@ class SceneConfig:
     num_objects: tuple[int, int] = (10, 17)  # drawn uniformly in [lo, hi] when reset() gets none
     camera_width: int | None = None  # None: the cell's D415 resolution
     camera_height: int | None = None
-    grid_height: int | None = None  # None: the cell's grid
-    grid_width: int | None = None
+    map_height: int | None = None  # None: the cell's grid
+    map_width: int | None = None
     timestep: float = 0.002
     settle_time: float = 1.5
     settle_after_grasp: float = 0.4
@@ -108,7 +108,7 @@ class BinScene:
             cam = scale_intrinsics(cam, c.camera_width or cam.width, c.camera_height or cam.height)
         self.camera: CameraSpec = cam
         g = self.cell.grid
-        self.grid: WorkspaceGrid = g.resized(c.grid_height or g.height, c.grid_width or g.width)
+        self.grid: WorkspaceGrid = g.resized(c.map_height or g.height, c.map_width or g.width)
         self.frame = BaseFrame()
         self.suction = c.suction or SuctionParams(
             diameter=self.cell.cup_diameter, bellows_length=self.cell.cup_bellows_length,

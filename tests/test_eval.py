@@ -29,6 +29,32 @@ def test_aggregate_by_hand():
         aggregate([])
 
 
+def test_per_class_and_calibration_by_hand():
+    from lerobot_uncgrasp.eval.metrics import ci95
+
+    a = EpisodeResult(scene_seed=1, repeat=0, attempts=3, successes=2, objects_total=3, objects_remaining=1, objects_picked=2,
+                      outcomes=[1, 0, 1], attempt_classes=["curved", "transparent", ""],
+                      objects_total_by_class={"curved": 2, "transparent": 1}, objects_picked_by_class={"curved": 2},
+                      predicted_load=[0.2, float("inf"), 0.6], predicted_hold=[True, False, True])
+    b = EpisodeResult(scene_seed=2, repeat=0, attempts=2, successes=1, objects_total=2, objects_remaining=0, objects_picked=1,
+                      outcomes=[0, 1], attempt_classes=["curved", "curved"], objects_total_by_class={"curved": 2},
+                      objects_picked_by_class={"curved": 1}, predicted_load=[0.8, 0.1], predicted_hold=[True, True])
+    m = aggregate([a, b])
+    assert b.objects_removed == 1  # picked, not total - remaining: one object left the bin otherwise
+    curved, clear, none = m["per_class"]["curved"], m["per_class"]["transparent"], m["per_class"]["none"]
+    assert (curved["attempts"], curved["successes"], curved["objects_total"], curved["objects_removed"]) == (3, 2, 4, 3)
+    assert curved["grasp_success_rate"] == pytest.approx((1.0 + 0.5) / 2) and curved["clearing_rate"] == pytest.approx(0.75)
+    assert (clear["attempts"], clear["successes"], clear["clearing_rate"]) == (1, 0, 0.0)
+    assert none["attempts"] == 1 and none["successes"] == 1
+    assert curved["grasp_success_rate_ci95"] == pytest.approx(ci95([1.0, 0.5]))
+    assert ci95([1.0, 0.5]) == pytest.approx(12.706 * 0.25 / 1.0, rel=1e-3)  # t(0.975, 1) * s / sqrt(n)
+    cal = m["calibration"]
+    assert cal["predicted_hold"] == {"attempts": 4, "successes": 3, "success_rate": 0.75}
+    assert cal["no_seal_predicted"]["attempts"] == 1 and cal["no_seal_predicted"]["successes"] == 0
+    assert [b["attempts"] for b in cal["by_predicted_load"]] == [2, 0, 1, 1, 0]  # no seal (inf) is its own row
+    assert "per_class" not in aggregate([EpisodeResult(scene_seed=3, repeat=0, attempts=1, outcomes=[0], attempt_classes=[""])])
+
+
 def test_normalise_ignores_invalid_pixels():
     m = np.array([[1.0, 3.0], [100.0, 2.0]])
     mask = np.array([[True, True], [False, True]])
@@ -56,16 +82,25 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
 
     env = UncGraspBinEnvConfig(**TINY_ENV)
     results = {}
-    for method in ("oracle", "random", str(tiny_checkpoint)):
+    for method in ("oracle", "random", "labels", str(tiny_checkpoint)):
         out = tmp_path / os.path.basename(method)
         results[method] = m = evaluate(method, env, [900_001], out, map_scenes=1, progress=False)
         assert 0.0 <= m["grasp_success_rate"] <= 1.0 and 0.0 <= m["clearing_rate"] <= 1.0
         assert 1 <= m["attempts"] <= 3 and m["objects_total"] == m["per_episode"][0]["objects_total"]
+        # Per object class: every attempt and every object of the bin is counted once.
+        per_class = m["per_class"]
+        assert sum(c["objects_total"] for c in per_class.values()) == m["objects_total"]
+        assert sum(c["attempts"] for c in per_class.values()) == m["attempts"]  # "none": aimed at no object
+        assert sum(c["successes"] for c in per_class.values()) == m["successes"]
+        assert (out / "per_class.png").stat().st_size > 0
         assert json.loads((out / "metrics.json").read_text())["attempts"] == m["attempts"]
         with open(out / "episodes.csv") as f:
             assert len(list(csv.DictReader(f))) == 1
         assert (out / "episodes.png").stat().st_size > 0
     assert len({m["objects_total"] for m in results.values()}) == 1  # the same arrangement for everyone
+    assert "calibration" in results["oracle"] and "calibration" not in results["labels"]
+    assert results["oracle"]["calibration"]["predicted_hold"]["attempts"] + results["oracle"]["calibration"][
+        "predicted_no_hold"]["attempts"] == results["oracle"]["attempts"]
     assert results[str(tiny_checkpoint)]["method"] == "step 12"
     assert list((tmp_path / "pretrained_model" / "maps").glob("*.png"))  # reward + uncertainty maps
     rows = evaluate_curve([(12, str(tiny_checkpoint))], env, [900_001], tmp_path / "curve", progress=False)

@@ -197,10 +197,10 @@ def test_a_failed_press_shifts_the_object_as_the_real_primitive_does(scene):
     robot = json.loads((cell_dir() / "robot.json").read_text())
     assert scene.config.contact_push == pytest.approx(robot["contact_push"])
     lying = (np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0)  # axis along y
-    cylinder = ObjectSpec("cylinder", (0.02, 0.05), (0.8, 0.3, 0.2, 1.0), 300.0)
-    scene.reset(seed=0, specs=[cylinder], poses=[(0.5, 0.0, 0.021, *lying)])
+    cylinder = ObjectSpec("cylinder", (0.014, 0.05), (0.8, 0.3, 0.2, 1.0), 300.0)  # thinner than the bellows conforms to
+    scene.reset(seed=0, specs=[cylinder], poses=[(0.5, 0.0, 0.015, *lying)])
     before = scene.object_states()[0].position
-    outcome = scene.execute_grasp(np.array([0.5, 0.01, before[2] + 0.02, 0.0, 0.0], dtype=np.float32))
+    outcome = scene.execute_grasp(np.array([0.5, 0.007, before[2] + 0.014, 0.0, 0.0], dtype=np.float32))
     assert not outcome.success and not outcome.sealed and not outcome.refused
     moved = np.linalg.norm(scene.object_states()[0].position - before)
     assert moved > 0.003, f"the cylinder rolled only {moved * 1e3:.1f} mm"

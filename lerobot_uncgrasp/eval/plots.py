@@ -108,3 +108,35 @@ def plot_episode_outcomes(path: Path, outcomes: list[list[int]], title: str = ""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+CLASS_ORDER = ("regular", "transparent", "curved", "irregular")
+
+
+def plot_per_class(path: Path, results: dict[str, dict[str, dict]], title: str = "") -> None:
+    """Grasp success and clearing per object class, one bar per method with its 95 % CI over scenes.
+
+    results: {method: metrics["per_class"]} ({class: {"grasp_success_rate", "grasp_success_rate_ci95",
+    "clearing_rate", "clearing_rate_ci95", ...}})."""
+    present = {c for per in results.values() for c in per}
+    classes = [c for c in CLASS_ORDER if c in present] + sorted(present - set(CLASS_ORDER))
+    methods = list(results)
+    width = 0.8 / max(1, len(methods))
+    x = np.arange(len(classes))
+    fig, axes = plt.subplots(1, 2, figsize=(max(6.0, 1.6 * len(classes) * 2), 3.4), sharey=True)
+    for ax, key, name in ((axes[0], "grasp_success_rate", "grasp success"), (axes[1], "clearing_rate", "clearing")):
+        for k, method in enumerate(methods):
+            per = results[method]
+            vals = [100 * per.get(c, {}).get(key, np.nan) for c in classes]
+            errs = [100 * np.nan_to_num(per.get(c, {}).get(f"{key}_ci95", np.nan)) for c in classes]
+            ax.bar(x + (k - (len(methods) - 1) / 2) * width, vals, width, yerr=errs, capsize=2, label=method)
+        ax.set_xticks(x, classes, fontsize=8)
+        ax.set_ylim(0, 105)
+        ax.set_title(f"{name} per class [%]", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

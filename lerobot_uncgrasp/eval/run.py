@@ -4,11 +4,13 @@
         --scene_seeds='[900001,900002]' --output_dir=outputs/eval/online
     uncgrasp-eval --policy.path=oracle --output_dir=outputs/eval/oracle     # the scripted oracle
     uncgrasp-eval --policy.path=random --output_dir=outputs/eval/random     # a random valid grasp
+    uncgrasp-eval --policy.path=labels --output_dir=outputs/eval/labels     # the heuristic labels' best grasp
     uncgrasp-eval --run_dir=outputs/online_mv --output_dir=...              # every checkpoint: curves
 
 Every method faces the same arrangements (a scene is its seed); an episode is `env.max_attempts`
 (25) grasps or a clear bin; policies act greedily. Writes metrics.json (grasp_success_rate,
-clearing_rate, mean/std over scenes x repeats, the counts), episodes.csv, PNG plots and, for
+clearing_rate, mean/std/95 % CI over scenes x repeats, the counts, `per_class` success and removal
+per object class, the oracle's `calibration`), episodes.csv, PNG plots (per_class.png) and, for
 learned policies, the reward and normalised uncertainty maps of the first `map_scenes` scenes.
 """
 
@@ -29,14 +31,14 @@ from tqdm import tqdm
 from lerobot_uncgrasp.cli import policy_config_from_path
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
-from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure
+from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure, plot_per_class
 from lerobot_uncgrasp.registry import register_all
 
 register_all()
 
 logger = logging.getLogger(__name__)
 
-REFERENCE_POLICIES = ("oracle", "random")
+REFERENCE_POLICIES = ("oracle", "random", "labels")
 DEFAULT_SCENE_SEEDS = [900_001, 900_002]  # training scenes start at 10_000 (OnlineConfig.scene_seed)
 
 
@@ -135,15 +137,45 @@ class PolicyGrasper:
 
 
 class OracleGrasper:
-    """The twin's scripted oracle (ground-truth object poses): the upper reference."""
+    """The twin's scripted oracle (a dense search scored by the twin's own seal and hold physics):
+    the upper reference. `last_prediction` is (predicted load, predicted hold) of its last grasp."""
 
     map_shape = None
+
+    def __init__(self):
+        self.last_prediction: tuple[float, bool] | None = None
 
     def act(self, env) -> np.ndarray | None:
         from lerobot_uncgrasp.sim import oracle_action
 
-        a = oracle_action(env.unwrapped.scene)
+        a, chosen, _ = oracle_action(env.unwrapped.scene, return_all=True)
+        self.last_prediction = None if chosen is None else (float(chosen.load), bool(chosen.predicted_hold))
         return None if not np.all(np.isfinite(a)) else np.asarray(a, dtype=np.float32)
+
+
+class LabelsGrasper:
+    """The heuristic labels as a policy (the pretraining targets' best grasp, `best_label_grasp`):
+    the reference every learned policy starts from, on the same maps, grid and scenes. No
+    object by the labels (Q = 0 everywhere) is a no-grasp, as for a learned policy."""
+
+    map_shape = None
+
+    def __init__(self, config=None):
+        from lerobot_uncgrasp.datasets.labels import LabelConfig
+
+        self.config = config or LabelConfig()
+
+    def act(self, env) -> np.ndarray | None:
+        from lerobot_uncgrasp.datasets.labels import best_label_grasp, heuristic_labels
+
+        scene = env.unwrapped.scene
+        maps, empty = env.unwrapped.last_maps, scene.empty_bin_maps()
+        background = np.where(empty.mask, empty.height, np.nan).astype(np.float32)
+        labels = heuristic_labels(maps, scene.grid.cell_size, background, self.config)
+        if labels.q.max() <= 0:
+            return None
+        action, _ = best_label_grasp(labels, maps, scene.grid)
+        return action
 
 
 class RandomGrasper:
@@ -170,6 +202,8 @@ def make_grasper(path: str, device: str = "cpu", seed: int = 0):
         return OracleGrasper()
     if path == "random":
         return RandomGrasper(seed)
+    if path == "labels":
+        return LabelsGrasper()
     return PolicyGrasper(path, device)
 
 
@@ -199,7 +233,10 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
             if hasattr(grasper, "new_episode"):
                 grasper.new_episode()
             ep = EpisodeResult(scene_seed=int(seed), repeat=repeat, objects_total=int(info["objects_total"]),
-                               objects_remaining=int(info["objects_remaining"]))
+                               objects_remaining=int(info["objects_remaining"]),
+                               objects_total_by_class=dict(info.get("objects_total_by_class", {})))
+            if "objects_picked" in info:
+                ep.objects_picked = int(info["objects_picked"])
             if map_dir is not None and repeat == 0 and n // repeats < map_scenes and hasattr(grasper, "maps"):
                 maps, pixel = grasper.maps(env)
                 m = env.unwrapped.last_maps
@@ -226,6 +263,14 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                     grasper.refused()
                 ep.objects_remaining = int(info["objects_remaining"])
                 ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
+                ep.attempt_classes.append(str(info.get("object_class", "")))
+                if "objects_picked" in info:
+                    ep.objects_picked = int(info["objects_picked"])
+                    ep.objects_picked_by_class = dict(info.get("objects_picked_by_class", {}))
+                prediction = getattr(grasper, "last_prediction", None)
+                if prediction is not None:
+                    ep.predicted_load.append(prediction[0])
+                    ep.predicted_hold.append(prediction[1])
             results.append(ep)
     finally:
         env.close()
@@ -253,6 +298,8 @@ def evaluate(policy_path: str, env_cfg: EnvConfig, scene_seeds: list[int], outpu
     (output_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     write_episodes_csv(output_dir / "episodes.csv", episodes, {"method": label})
     plot_episode_outcomes(output_dir / "episodes.png", [e.outcomes for e in episodes], title=label)
+    if metrics.get("per_class"):
+        plot_per_class(output_dir / "per_class.png", {label: metrics["per_class"]})
     return metrics
 
 
@@ -276,7 +323,7 @@ def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds
     for step, path in paths:
         m = evaluate(path, env_cfg, scene_seeds, Path(output_dir) / f"step_{step:06d}", repeats, map_scenes,
                      label=f"{method} step {step}", device=device, progress=progress)
-        rows.append({"step": step, **{k: v for k, v in m.items() if k != "per_episode"}})
+        rows.append({"step": step, **{k: v for k, v in m.items() if k not in ("per_episode", "per_class", "calibration")}})
     write_rows_csv(Path(output_dir) / "curve.csv", rows)
     plot_curves(Path(output_dir) / "curve.png", {method: rows})
     return rows

@@ -76,13 +76,19 @@ class UncGraspBinEnv(gym.Env):
         maps = self.scene.observe()
         return {"pixels": {"color": maps.color}, "environment_state": maps.to_env_state()}
 
-    def _info(self, outcome=None):
+    def _info(self, outcome=None, target_class: str | None = None):
         s = self.scene
         info = {
             "is_success": s.objects_remaining == 0,
             "grasp_success": bool(outcome.success) if outcome else False,
-            "objects_total": s.objects_total,
+            "objects_total": s.objects_total,  # in the bin after settling
             "objects_remaining": s.objects_remaining,
+            "objects_picked": s.objects_picked,
+            # Per object class (ObjectSpec.object_class): the attempt's target (the object the cup
+            # sealed on, else the one its axis met first; "" for none) and the bin's counts.
+            "object_class": target_class or "",
+            "objects_total_by_class": s.objects_by_class("present"),
+            "objects_picked_by_class": s.objects_by_class("picked"),
             "refused": bool(outcome.refused) if outcome else False,
             "refusal_reason": outcome.reason if outcome and outcome.refused else "",
             "attempts": self.attempts,
@@ -104,13 +110,16 @@ class UncGraspBinEnv(gym.Env):
         action = np.asarray(action, dtype=np.float32).reshape(-1)
         if action.shape != (5,):
             raise ValueError(f"Expected a (5,) grasp action (x, y, z, alpha, beta), got shape {np.shape(action)}")
+        target = self.scene.target_object(action)
         outcome = self.scene.execute_grasp(action)
+        if outcome.sealed:
+            target = outcome.object_id
         self.attempts += 1
         self.successes += int(outcome.success)
         obs = self._obs()
         terminated = self.scene.objects_remaining == 0
         truncated = (not terminated) and self.attempts >= self.max_attempts
-        return obs, float(outcome.success), terminated, truncated, self._info(outcome)
+        return obs, float(outcome.success), terminated, truncated, self._info(outcome, self.scene.object_class_of(target))
 
     def render(self):
         if self.scene.last_frame is None:

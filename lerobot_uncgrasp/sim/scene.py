@@ -120,6 +120,8 @@ class BinScene:
         self.specs: list[ObjectSpec] = []
         self.names: list[str] = []
         self.removed: list[bool] = []
+        self.present: list[bool] = []  # in the bin once the scene settled (what clearing counts)
+        self.picked: list[bool] = []  # carried out by a held grasp
         self.rng = np.random.default_rng()
         self.last_frame: tuple[np.ndarray, np.ndarray] | None = None
         self.last_maps: TopDownMaps | None = None
@@ -154,8 +156,10 @@ class BinScene:
         self.specs = list(specs)
         self.names = [f"obj{i}" for i in range(len(self.specs))]
         self.removed = [False] * len(self.specs)
+        self.picked = [False] * len(self.specs)
         self._build()
         self._drop_and_settle(poses)
+        self.present = [not r for r in self.removed]
         self.last_frame, self.last_maps = None, None
 
     def _build(self) -> None:
@@ -213,10 +217,35 @@ class BinScene:
             d.qpos[self._qadr[i] + 3:self._qadr[i] + 7] = q
         mujoco.mj_forward(m, d)
         self._settle(self.config.settle_time + z / 2.0, min_time=0.3 + math.sqrt(2 * z / 9.81))
+        if poses is None:
+            self._redrop_fallen()
         # Whatever fell out of the bin does not count.
         for i in range(len(self.specs)):
             if not self._in_bin(i):
                 self._remove(i)
+
+    def _redrop_fallen(self, rounds: int = 2) -> None:
+        """Objects that bounced out of the bin while settling are dropped again onto the pile (as a
+        person filling a bin would put them back), so a bin of n objects holds n where it can."""
+        m, d = self.model, self.data
+        lx, ly = (s / 2 for s in self.cell.bin_inner_size)
+        cx, cy, _ = self.cell.bin_center
+        for _ in range(rounds):
+            fallen = [i for i in range(len(self.specs)) if not self._in_bin(i)]
+            if not fallen:
+                return
+            inside = [i for i in range(len(self.specs)) if i not in fallen]
+            top = max([float(self.frame.to_base(d.xpos[self._object_bodies[i]])[2]) + self.specs[i].bounding_radius
+                       for i in inside], default=0.0)
+            for i in fallen:
+                r = min(self.specs[i].bounding_radius, min(lx, ly) - 0.005)
+                x, y = self.rng.uniform(-lx + r, lx - r), self.rng.uniform(-ly + r, ly - r)
+                top += r
+                d.qpos[self._qadr[i]:self._qadr[i] + 3] = self.frame.to_world([cx + x, cy + y, top + 0.005])
+                d.qvel[self._vadr[i]:self._vadr[i] + 6] = 0.0
+                top += r
+            mujoco.mj_forward(m, d)
+            self._settle(self.config.settle_time, min_time=0.3 + math.sqrt(2 * top / 9.81))
 
     def _drop_orientation(self, spec: ObjectSpec) -> np.ndarray:
         """Boxes and cylinders fall roughly face down (as parts tipped from a tote do), with a random
@@ -261,7 +290,8 @@ class BinScene:
     def _in_bin(self, i: int) -> bool:
         p = self.frame.to_base(self.data.xpos[self._object_bodies[i]])
         g = self.grid
-        return bool(g.x_min <= p[0] <= g.x_max and g.y_min <= p[1] <= g.y_max and -0.02 < p[2] < self.cell.bin_wall_height)
+        # Up to 15 cm above the wall: a full bin's pile can rise above it.
+        return bool(g.x_min <= p[0] <= g.x_max and g.y_min <= p[1] <= g.y_max and -0.02 < p[2] < self.cell.bin_wall_height + 0.15)
 
     def _remove(self, i: int) -> None:
         """Carry object i out of the cell: park it far away, out of collisions and gravity."""
@@ -277,11 +307,45 @@ class BinScene:
 
     @property
     def objects_total(self) -> int:
-        return len(self.specs)
+        """Objects in the bin once the scene settled (those that fell out while settling never count)."""
+        return sum(self.present)
 
     @property
     def objects_remaining(self) -> int:
         return sum(not r for r in self.removed)
+
+    @property
+    def objects_picked(self) -> int:
+        """Objects carried out by held grasps (knocked out of the bin does not count)."""
+        return sum(self.picked)
+
+    def objects_by_class(self, which: str = "present") -> dict[str, int]:
+        """Count per object class (`ObjectSpec.object_class`) of the objects "present" after settling,
+        "remaining" in the bin or "picked"."""
+        flags = {"present": self.present, "remaining": [p and not r for p, r in zip(self.present, self.removed, strict=True)],
+                 "picked": self.picked}
+        if which not in flags:
+            raise ValueError(f"which must be one of {sorted(flags)}, got {which!r}")
+        counts: dict[str, int] = {}
+        for spec, flag in zip(self.specs, flags[which], strict=True):
+            if flag:
+                counts[spec.object_class] = counts.get(spec.object_class, 0) + 1
+        return counts
+
+    def target_object(self, action) -> str | None:
+        """The object (name) the cup's axis meets first for `action` (ground truth), None for the bin
+        or an invalid action: whom an attempt was aimed at, for per-class results."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (5,) or not np.all(np.isfinite(a)):
+            return None
+        from lerobot_uncgrasp.sim.suction import cast_ray
+
+        self._driver.clear_view()
+        dist, geom = cast_ray(self.model, self.data, self._pregrasp(a), self._axis(a))
+        return self.object_name_of_body(int(self.model.geom_bodyid[geom])) if dist >= 0 else None
+
+    def object_class_of(self, name: str | None) -> str | None:
+        return None if name is None else self.specs[self.names.index(name)].object_class
 
     def object_states(self, include_removed: bool = False) -> list[ObjectState]:
         """Ground-truth poses (base frame), for the oracle and for tests."""
@@ -430,6 +494,7 @@ class BinScene:
                 outcome.success, outcome.reason = True, "held"
                 vacuum.release(self.data)
                 self._remove(i)
+                self.picked[i] = True
             elif held:
                 vacuum.release(self.data)
                 outcome.reason = f"object did not come up with the cup (rose {risen * 1e3:.0f} mm: pinned or caught)"

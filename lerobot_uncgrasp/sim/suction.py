@@ -36,8 +36,11 @@ class SuctionParams:
     friction: float = 0.6  # lip/surface friction against shear
     rim_rays: int = 16
     compliance: float = 0.6  # share of the bellows length the lip can stretch over to conform
-    planarity_tol: float = 0.0035  # rim points' largest distance from their best-fit plane (bellows conform)
-    max_bulge: float = 0.0045  # how far the surface inside the rim may rise into the cup (bellows take ~4 mm)
+    # What the 1.5-fold bellows conforms to (sim/README.md, "Seal limits"): a minimum workpiece radius
+    # of about 22 mm on a sphere (the cap of a 22 mm sphere under a 15 mm rim rises 5.9 mm) and of
+    # about 19 mm on a cylinder (its rim points lie within 3.7 mm of their plane).
+    planarity_tol: float = 0.004  # rim points' largest distance from their best-fit plane
+    max_bulge: float = 0.006  # how far the surface inside the rim may rise into the cup
     max_seal_angle: float = math.radians(22.0)  # approach axis vs. surface normal
 
     @property
@@ -154,6 +157,39 @@ class SealLoad:
     ratio: float  # load / capacity; > 1 breaks the seal
 
 
+def load_ratio(params: SuctionParams, force: np.ndarray, torque: np.ndarray, axis: np.ndarray) -> float:
+    """Load over capacity of a seal along unit `axis` (into the object) carrying `force` and `torque`
+    (on the object, about the seal centre): > 1 breaks it. Tension plus bending over the rim radius,
+    or tension plus shear over the lip friction, against the vacuum's pull-off force."""
+    fa, ta = float(force @ axis), float(torque @ axis)
+    tension = max(0.0, -fa)
+    shear = math.sqrt(max(0.0, float(force @ force) - fa * fa))
+    bending = math.sqrt(max(0.0, float(torque @ torque) - ta * ta))
+    return _capacity_ratio(params, tension, shear, bending)
+
+
+def _capacity_ratio(params: SuctionParams, tension: float, shear: float, bending: float) -> float:
+    return max(tension + bending / params.radius, tension + shear / params.friction) / params.max_force
+
+
+def predicted_lift_load(params: SuctionParams, mass: float, com: np.ndarray, centers: np.ndarray, axes: np.ndarray,
+                        lift_acceleration: float, gravity: float = 9.81) -> np.ndarray:
+    """`load_ratio` (..,) of seals at `centers` (.., 3) world along unit `axes` (.., 3) holding a free
+    object of `mass` whose centre of mass is at `com`, while the cup accelerates it upwards at
+    `lift_acceleration` (the peak of the lift): the seal carries the weight and its moment."""
+    centers, axes = np.asarray(centers, dtype=np.float64), np.asarray(axes, dtype=np.float64)
+    weight = mass * (gravity + lift_acceleration)
+    r = np.asarray(com, dtype=np.float64) - centers
+    # force (0, 0, W) on the object; torque about the seal centre (r x (0, 0, -W)) balanced by the seal
+    torque = weight * np.stack([-r[..., 1], r[..., 0], np.zeros_like(r[..., 0])], -1)
+    fa = weight * axes[..., 2]
+    ta = np.einsum("...k,...k->...", torque, axes)
+    tension = np.maximum(0.0, -fa)
+    shear = np.sqrt(np.maximum(0.0, weight**2 - fa**2))
+    bending = np.sqrt(np.maximum(0.0, np.einsum("...k,...k->...", torque, torque) - ta**2))
+    return np.maximum(tension + bending / params.radius, tension + shear / params.friction) / params.max_force
+
+
 class VacuumSeal:
     """The weld equality `eq_id` between the cup body and an object, as a vacuum seal."""
 
@@ -214,10 +250,7 @@ class VacuumSeal:
         tension = max(0.0, -fa)
         shear = math.sqrt(max(0.0, float(force @ force) - fa * fa))
         bending = math.sqrt(max(0.0, float(torque @ torque) - ta * ta))
-        p = self.params
-        V = p.max_force
-        ratio = max((tension + bending / p.radius) / V, (tension + shear / p.friction) / V)
-        return SealLoad(tension, shear, bending, ratio)
+        return SealLoad(tension, shear, bending, _capacity_ratio(self.params, tension, shear, bending))
 
     def holds(self, data) -> bool:
         """Update with this step's load (low-passed over a few ms against contact spikes)."""

@@ -1,8 +1,13 @@
 """The object sets of the paper, as robosuite objects.
 
 *regular*: opaque boxes and cylinders of varied sizes, colours and textures.
-*hard*: transparent and semi-transparent boxes and cylinders, curved objects (balls, bottles lying
-down, capsules), irregular shapes (composite L/T blocks, robosuite's lemon mesh).
+*hard*: household-sized objects a 30 mm bellows cup can hold in principle, each hard for the reason
+the paper names: transparent and semi-transparent boxes and cylinders (the depth camera sees none of
+them, or what lies behind), curved objects (balls, capsules, robosuite's bottle and lemon meshes: the
+bellows seals on them, a normal-spread label scores them low), irregular, off-centre-heavy shapes
+(L/T blocks whose arms differ in density: a flat face far from the centre of mass tears off).
+`OBJECT_CLASSES` names the class of every kind; sizes, weights and the seal limits they respect are
+in `sim/README.md`.
 
 An `ObjectSpec` is plain data (drawn from a seeded generator), so a scene is reproducible and
 can be logged; `build_object` turns it into a robosuite `MujocoObject`.
@@ -29,6 +34,16 @@ from robosuite.utils.mjcf_utils import CustomMaterial
 OPAQUE_VISUAL_GROUP = 2
 TRANSPARENT_VISUAL_GROUP = 3
 REGULAR_KINDS = ("box", "cylinder")
+# The class of every kind, for per-class results (the paper's reasons an object is hard).
+OBJECT_CLASSES = {
+    "box": "regular", "cylinder": "regular",
+    "clear_box": "transparent", "clear_cylinder": "transparent",
+    "ball": "curved", "capsule": "curved", "bottle": "curved", "lemon": "curved",
+    "l_block": "irregular", "t_block": "irregular",
+}
+CLASS_NAMES = ("regular", "transparent", "curved", "irregular")
+# robosuite's lemon mesh (40 x 40 x 68 mm) scaled to a household lemon (about 52 x 52 x 88 mm).
+LEMON_SCALE = 1.3
 HARD_KINDS = ("clear_box", "clear_cylinder", "ball", "capsule", "bottle", "l_block", "t_block", "lemon")
 OBJECT_SETS = {"regular": REGULAR_KINDS, "hard": HARD_KINDS, "mixed": REGULAR_KINDS + HARD_KINDS}
 TEXTURES = ("WoodLight", "WoodRed", "WoodBlue", "PlasterCream", "Ceramic", "Clay", "FeltGray", "Brass")
@@ -39,6 +54,8 @@ class ObjectSpec:
     """One object: `kind`, `size` (half-extents in metres, meaning per kind), colour, density [kg/m^3].
 
     `rgba[3] < 1` marks a transparent or semi-transparent object (the depth model reads it).
+    L/T blocks carry `heavy_ratio`: their second arm is this many times denser than the first (a
+    tool's head on its handle), so their centre of mass lies off the middle of their flat faces.
     """
 
     kind: str
@@ -47,6 +64,11 @@ class ObjectSpec:
     density: float
     friction: float = 0.9
     texture: str | None = None
+    heavy_ratio: float = 1.0
+
+    @property
+    def object_class(self) -> str:
+        return OBJECT_CLASSES[self.kind]
 
     @property
     def transparent(self) -> bool:
@@ -86,24 +108,31 @@ def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
         size = (radius, u(0.02, max(0.022, 0.7 * radius)))  # radius, half-height
         return ObjectSpec(kind, size, _colour(rng), u(150, 700), texture=str(rng.choice(TEXTURES)) if u() < 0.4 else None)
     if kind == "clear_box":
-        size = (u(0.02, 0.045), u(0.02, 0.04), u(0.012, 0.03))
+        # Food boxes and cases; every face at least 34 mm wide, so the cup fits on whichever is up.
+        size = (u(0.02, 0.045), u(0.02, 0.04), u(0.017, 0.03))
         alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
         return ObjectSpec(kind, size, (0.85, 0.9, 0.95, alpha), u(200, 500), friction=0.6)
     if kind == "clear_cylinder":
-        size = (u(0.018, 0.035), u(0.02, 0.045))
+        # Jars and glasses: a cap at least 44 mm across, and lying down a side the bellows conforms to.
+        size = (u(0.022, 0.035), u(0.02, 0.045))
         alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
         return ObjectSpec(kind, size, (0.85, 0.92, 0.95, alpha), u(200, 500), friction=0.6)
+    # Curved objects are at least as round as the cup's minimum workpiece radius (suction.py): a
+    # ball from a tennis ball to an orange, capsules like a roll of tape or a lotion tube on its side.
     if kind == "ball":
-        return ObjectSpec(kind, (u(0.02, 0.04),), _colour(rng), u(100, 400))
+        return ObjectSpec(kind, (u(0.026, 0.04),), _colour(rng), u(100, 400))  # 8-110 g
     if kind == "capsule":
-        return ObjectSpec(kind, (u(0.015, 0.03), u(0.03, 0.06)), _colour(rng), u(150, 500))  # radius, half-length
-    if kind == "bottle":
-        return ObjectSpec(kind, (0.034, 0.034, 0.09), _colour(rng), 100.0)  # robosuite's mesh, fixed size
-    if kind == "lemon":
-        return ObjectSpec(kind, (0.02, 0.02, 0.03), (1.0, 0.9, 0.2, 1.0), 300.0)
+        return ObjectSpec(kind, (u(0.022, 0.03), u(0.03, 0.06)), _colour(rng), u(150, 500))  # radius, half-length
+    if kind == "bottle":  # robosuite's mesh (a 0.5 l bottle, 55 x 58 x 190 mm), 50-190 g
+        return ObjectSpec(kind, (0.028, 0.029, 0.095), _colour(rng), u(100, 400))
+    if kind == "lemon":  # robosuite's mesh scaled by LEMON_SCALE, 80-120 g
+        half = (0.02 * LEMON_SCALE, 0.02 * LEMON_SCALE, 0.034 * LEMON_SCALE)
+        return ObjectSpec(kind, half, (1.0, 0.9, 0.2, 1.0), u(650, 950))
     if kind in ("l_block", "t_block"):
-        arm, width, thick = u(0.04, 0.065), u(0.016, 0.022), u(0.01, 0.02)  # arms 32-44 mm wide
-        return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(200, 600))
+        # Arms 38-50 mm wide, 34-40 mm thick (the cup fits on a block lying on its side too), 8-13 cm
+        # long; the second arm 2-8x denser (a tool's metal head on its plastic handle): 50-700 g.
+        arm, width, thick = u(0.04, 0.065), u(0.019, 0.025), u(0.017, 0.02)
+        return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(150, 300), heavy_ratio=u(2.0, 8.0))
     raise ValueError(f"Unknown object kind {kind!r}; known: {sorted(set(OBJECT_SETS['mixed']))}")
 
 
@@ -140,8 +169,22 @@ def _block(spec: ObjectSpec, name: str) -> CompositeObject:
     return CompositeObject(
         name=name, total_size=list(half), geom_types=["box", "box"], geom_sizes=[list(s) for s in sizes],
         geom_locations=[list(p) for p in locs_arr], geom_names=["a", "b"], rgba=list(spec.rgba),
-        density=spec.density, geom_frictions=[[spec.friction, 0.005, 0.0001]] * 2, locations_relative_to_center=True,
+        density=[spec.density, spec.density * spec.heavy_ratio], geom_frictions=[[spec.friction, 0.005, 0.0001]] * 2, locations_relative_to_center=True,
     )
+
+
+def _mesh_object(obj, spec: ObjectSpec, scale: float = 1.0):
+    """A robosuite mesh object with the spec's density on its collision geoms (robosuite's own are
+    a few grams), its meshes scaled by `scale` (the mesh assets are shared by name, so every
+    instance of a kind gets the same scale)."""
+    if scale != 1.0:
+        for mesh in obj.asset.iter("mesh"):
+            base = [float(v) for v in (mesh.get("scale") or "1 1 1").split()]
+            mesh.set("scale", " ".join(f"{v * scale:.4g}" for v in base))
+    for geom in obj.get_obj().iter("geom"):
+        if geom.get("group") == "0" or geom.get("contype") != "0":
+            geom.set("density", f"{spec.density:.6g}")
+    return obj
 
 
 def build_object(spec: ObjectSpec, name: str):
@@ -159,9 +202,9 @@ def build_object(spec: ObjectSpec, name: str):
     elif spec.kind in ("l_block", "t_block"):
         obj = _block(spec, name)
     elif spec.kind == "bottle":
-        obj = BottleObject(name=name)
+        obj = _mesh_object(BottleObject(name=name), spec)
     elif spec.kind == "lemon":
-        obj = LemonObject(name=name)
+        obj = _mesh_object(LemonObject(name=name), spec, scale=LEMON_SCALE)
     else:
         raise ValueError(f"Unknown object kind {spec.kind!r}")
     group = TRANSPARENT_VISUAL_GROUP if spec.transparent else OPAQUE_VISUAL_GROUP

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -107,6 +108,39 @@ def check_grasp(cmd: GraspCommand, cell: CellSpec, maps=None, grid=None) -> None
         )
     if maps is not None:
         check_against_height_map(cmd, grid if grid is not None else cell.grid, maps.height, maps.mask)
+
+
+def grasp_action_space(low, high, max_tilt: float):
+    """The env's action space: a Box of (x, y, z, alpha, beta) whose `contains` and `sample` also keep
+    the cup's combined tilt acos(cos(alpha) cos(beta)) within `max_tilt`, as `check_grasp` does.
+    A plain Box of +-max_tilt per angle holds corners (0.6, 0.6) -> 0.80 rad that the cell refuses."""
+    import gymnasium as gym
+
+    class TiltLimitedBox(gym.spaces.Box):
+        def __init__(self, low, high, max_tilt: float, **kwargs):
+            super().__init__(low=low, high=high, **kwargs)
+            self.max_tilt = float(max_tilt)
+
+        def contains(self, x) -> bool:
+            if not super().contains(x):
+                return False
+            a = np.asarray(x, dtype=np.float64).reshape(-1)
+            return bool(tilt_of(a[3], a[4]) <= self.max_tilt + 1e-6)
+
+        def sample(self, *args, **kwargs):
+            a = super().sample(*args, **kwargs)
+            for _ in range(64):  # rejection: about 3 in 4 draws of the square fall in the cone
+                if tilt_of(np.float64(a[3]), np.float64(a[4])) <= self.max_tilt:
+                    return a
+                a = super().sample(*args, **kwargs)
+            norm = float(np.hypot(a[3], a[4]))  # tilt <= |(alpha, beta)|: scaling onto the disc is inside the cone
+            a[3:5] = (a[3:5] * (self.max_tilt / norm) * (1 - 1e-6)).astype(a.dtype)
+            return a
+
+        def __repr__(self) -> str:
+            return f"TiltLimitedBox({self.low}, {self.high}, max_tilt={self.max_tilt})"
+
+    return TiltLimitedBox(low, high, max_tilt, dtype=np.float32)
 
 
 # How far a grasp point may lie from the observed surface: a few depth-noise sigmas of the D415 at
@@ -221,13 +255,29 @@ class GraspOutcome:
     note: str = ""  # why it failed when nothing went wrong (no seal, tore off, ...)
     phases: list[str] = field(default_factory=list)  # the phases reached, in order
     duration_s: float = 0.0
+    # Twin-only: what the simulation knows and the hardware cannot see (left at their defaults by the cell).
+    object_id: str | None = None  # the object the cup sealed on
+    sealed: bool = False  # the rim-ray seal test passed where the lip came to rest
+    tore_off: bool = False  # the seal broke under the lift's load
+    seal: Any = None  # the twin's `sim.suction.SealResult`
 
     @property
     def reward(self) -> float:
         return 1.0 if self.success else 0.0
 
+    @property
+    def refused(self) -> bool:
+        """Refused before any motion: nothing moved."""
+        return not self.executed
+
+    @property
+    def reason(self) -> str:
+        """Why the grasp ended as it did: the error if there was one, else the note."""
+        return self.error or self.note
+
     def as_dict(self) -> dict:
         d = asdict(self)
         d["command"] = self.command.as_dict()
         d["reward"] = self.reward
+        d["seal"] = getattr(self.seal, "reason", None)  # the twin's seal verdict, not its arrays
         return d

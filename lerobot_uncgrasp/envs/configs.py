@@ -96,10 +96,13 @@ def grasp_env_spaces(grid, cell) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
     })
     z_lo, z_hi = cell.grasp_z_limits
     t = cell.max_tilt
-    action_space = spaces.Box(
+    from lerobot_uncgrasp.cell.grasp import grasp_action_space
+
+    # A Box whose members also keep the combined tilt within the cell's max_tilt (check_grasp's limits).
+    action_space = grasp_action_space(
         low=np.array([grid.x_min, grid.y_min, z_lo, -t, -t], dtype=np.float32),
         high=np.array([grid.x_max, grid.y_max, z_hi, t, t], dtype=np.float32),
-        dtype=np.float32,
+        max_tilt=t,
     )
     return observation_space, action_space
 

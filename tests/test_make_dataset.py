@@ -289,3 +289,16 @@ def test_bad_settings_fail_clearly():
         MakeDatasetConfig(min_objects=6, max_objects=5)
     with pytest.raises(ValueError, match="num_scenes"):
         MakeDatasetConfig(num_scenes=-1)
+
+
+def test_a_rerun_with_fewer_scenes_or_zero_sizes_is_refused_and_resuming_says_so(tmp_path, capsys):
+    root = make_dataset(_cfg(tmp_path, num_scenes=2), AnalyticBin())
+    with pytest.raises(ValueError, match=r"already holds 2 scenes, more than --num_scenes=1"):
+        make_dataset(_cfg(tmp_path, num_scenes=1), AnalyticBin())
+    assert not (root.parent / f"{root.name}.journal").exists()  # the refused run left no empty journal
+    capsys.readouterr()
+    make_dataset(_cfg(tmp_path, num_scenes=3), AnalyticBin())
+    assert f"Resuming {root}: 2 of 3 scenes already done, 1 to go" in capsys.readouterr().out
+    for bad in (dict(num_scenes=0), dict(map_height=0, map_width=0), dict(camera_width=0)):
+        with pytest.raises(ValueError, match="num_scenes must be at least 1|must be a positive size"):
+            MakeDatasetConfig(**bad)

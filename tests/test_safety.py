@@ -257,3 +257,14 @@ def test_the_saved_policy_loads_back_exactly(saved):
     stored = load_file(str(saved / "model.safetensors"))
     loaded = UncGraspPolicy.from_pretrained(str(saved)).state_dict()
     assert set(stored) == set(loaded) and all(torch.equal(stored[k], loaded[k]) for k in stored)
+
+
+def test_zero_map_or_camera_sizes_are_refused_not_read_as_the_default():
+    from lerobot_uncgrasp.robot.config import FrankaSuctionCellSimConfig
+    from lerobot_uncgrasp.sim.scene import SceneConfig
+
+    for bad in (dict(map_height=0, map_width=64), dict(camera_width=0)):
+        with pytest.raises(ValueError, match="must be a positive size"):
+            SceneConfig(**bad)
+        with pytest.raises(ValueError, match="must be a positive size"):
+            FrankaSuctionCellSimConfig(**bad)

@@ -76,8 +76,14 @@ class MakeDatasetConfig:
     tags: list[str] = field(default_factory=lambda: ["uncgrasp", "suction-grasping", "bin-picking", "simulation", "pretraining"])
 
     def __post_init__(self):
-        if self.num_scenes < 0:
-            raise ValueError(f"num_scenes must be >= 0, got {self.num_scenes}")
+        if self.num_scenes < 1:
+            raise ValueError(f"num_scenes must be at least 1, got {self.num_scenes}")
+        if (self.map_height is None) != (self.map_width is None):
+            raise ValueError("Set both map_height and map_width, or neither")
+        for name in ("map_height", "map_width", "camera_width", "camera_height"):
+            value = getattr(self, name)
+            if value is not None and value < 1:  # 0 would silently mean "the cell's default"
+                raise ValueError(f"{name} must be a positive size or None (the cell's), got {value}")
         if not 1 <= self.min_objects <= self.max_objects:
             raise ValueError(f"Need 1 <= min_objects <= max_objects, got {self.min_objects}, {self.max_objects}")
         if self.commit_every < 1:
@@ -276,9 +282,16 @@ def make_dataset(cfg: MakeDatasetConfig, source: SceneSource | None = None) -> P
             root, cfg.repo_id, features, fps=1, robot_type=load_cell(cfg.cell).name,
             on_commit=_metadata_writer(cfg, camera, grid, background),
         )
+        if writer.num_committed > cfg.num_scenes:
+            raise ValueError(
+                f"{root} already holds {writer.num_committed} scenes, more than --num_scenes={cfg.num_scenes}: "
+                f"a dataset is never shrunk; give --num_scenes>={writer.num_committed} to extend it or another --root"
+            )
         todo = [i for i in range(cfg.num_scenes) if not writer.is_done(i)]
         if writer.num_committed or len(todo) < cfg.num_scenes:
-            logger.info("Resuming %s: %d of %d scenes already done", root, cfg.num_scenes - len(todo), cfg.num_scenes)
+            # print, not only log: the one line that tells a rerun it resumed (LeRobot's logging may be off)
+            print(f"Resuming {root}: {cfg.num_scenes - len(todo)} of {cfg.num_scenes} scenes already done, {len(todo)} to go",
+                  flush=True)
         since_commit = 0
         for index in tqdm(todo, desc="scenes", unit="scene", disable=not todo):
             seed = scene_seed(cfg.seed, index)
@@ -298,6 +311,9 @@ def make_dataset(cfg: MakeDatasetConfig, source: SceneSource | None = None) -> P
     finally:
         if own_source and hasattr(source, "close"):
             source.close()
+        journal = root.parent / f"{root.name}.journal"
+        if journal.is_dir() and not any(journal.iterdir()):
+            journal.rmdir()  # nothing in flight: no empty <root>.journal/ left behind (refused runs included)
     if cfg.push_to_hub:
         push_pretrain_dataset(root, cfg)
     return root

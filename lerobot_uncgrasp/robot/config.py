@@ -35,6 +35,10 @@ class SuctionCellConfig(RobotConfig):
     def __post_init__(self):
         if (self.map_height is None) != (self.map_width is None):
             raise ValueError("Set both map_height and map_width, or neither")
+        for name in ("map_height", "map_width", "camera_width", "camera_height"):
+            value = getattr(self, name, None)
+            if value is not None and value < 1:  # 0 would silently mean "the cell's default"
+                raise ValueError(f"{name} must be a positive size or None (the cell's), got {value}")
         super().__post_init__()
 
 

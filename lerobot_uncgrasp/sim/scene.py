@@ -67,6 +67,10 @@ class SceneConfig:
         lo, hi = self.num_objects
         if not 1 <= lo <= hi:
             raise ValueError(f"num_objects must be a range 1 <= lo <= hi, got {self.num_objects}")
+        for name in ("camera_width", "camera_height", "map_height", "map_width"):
+            value = getattr(self, name)
+            if value is not None and value < 1:  # 0 would silently mean "the cell's default"
+                raise ValueError(f"{name} must be a positive size or None (the cell's), got {value}")
 
 
 @dataclass

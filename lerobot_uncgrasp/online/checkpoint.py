@@ -17,9 +17,19 @@ import shutil
 from pathlib import Path
 
 import draccus
-from lerobot.common.train_utils import get_step_checkpoint_dir, save_training_step, update_last_checkpoint
-from lerobot.optim.optimizers import save_optimizer_state
-from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK, PRETRAINED_MODEL_DIR, TRAINING_STATE_DIR
+from lerobot.common.train_utils import get_step_checkpoint_dir, update_last_checkpoint
+from lerobot.utils.constants import (
+    CHECKPOINTS_DIR,
+    LAST_CHECKPOINT_LINK,
+    OPTIMIZER_PARAM_GROUPS,
+    OPTIMIZER_STATE,
+    PRETRAINED_MODEL_DIR,
+    TRAINING_STATE_DIR,
+    TRAINING_STEP,
+)
+from lerobot.utils.io_utils import write_json
+from lerobot.utils.utils import flatten_dict
+from safetensors.torch import save_file
 
 
 def save_online_checkpoint(
@@ -45,11 +55,11 @@ def save_online_checkpoint(
         draccus.dump(cfg, f, indent=2)
     state_dir = tmp / TRAINING_STATE_DIR
     state_dir.mkdir(parents=True, exist_ok=True)
-    save_training_step(step, state_dir, batch_size=cfg.batch_size)
+    write_json({"step": step, "batch_size": cfg.batch_size}, state_dir / TRAINING_STEP)  # lerobot-train's file
     for agent, opt_state in optimizer_states.items():
         d = state_dir / f"learner_{agent}"
         d.mkdir(parents=True, exist_ok=True)
-        save_optimizer_state(None, d, optim_state_dict=opt_state)
+        save_optimizer_state_dict(opt_state, d)
     (state_dir / "online_state.json").write_text(json.dumps({"step": step, **online_state}, indent=2))
     shutil.rmtree(final, ignore_errors=True)
     tmp.rename(final)
@@ -57,12 +67,26 @@ def save_online_checkpoint(
     return final
 
 
+def save_optimizer_state_dict(state: dict, save_dir: Path) -> None:
+    """An optimizer's `state_dict()` in LeRobot's layout (`load_optimizer_state` reads it back):
+    the learners send state dicts over Ray, not optimizers, so LeRobot's `save_optimizer_state`
+    (which takes an optimizer since 0.7) cannot write them."""
+    state = dict(state)
+    param_groups = state.pop("param_groups")
+    save_file(flatten_dict(state), save_dir / OPTIMIZER_STATE)
+    write_json(param_groups, save_dir / OPTIMIZER_PARAM_GROUPS)
+
+
 def last_checkpoint(output_dir: Path) -> tuple[int, Path] | None:
-    """(step, checkpoint dir) of `checkpoints/last`, or None if the run has none."""
+    """(step, checkpoint dir) of `checkpoints/last`, or None if the run has none. The checkpoint is
+    verified before a run resumes from it (`CheckpointError` names a corrupt or truncated file)."""
+    from lerobot_uncgrasp.hub.verify import read_json_file, verify_pretrained_model
+
     last = Path(output_dir) / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
     if not last.exists():
         return None
-    state = json.loads((last / TRAINING_STATE_DIR / "online_state.json").read_text())
+    state = read_json_file(last / TRAINING_STATE_DIR / "online_state.json")
+    verify_pretrained_model(last / PRETRAINED_MODEL_DIR)
     return int(state["step"]), last.resolve()
 
 

@@ -3,9 +3,12 @@ against a baseline in the same run, the LeRobot modules the plugin cannot do wit
 
     .venv/bin/python benchmarks/bench_import.py --repeats 5
 
-Each import runs in a fresh interpreter; plugin and baseline alternate, so load from other processes
-hits both alike. Reports the median wall time of each, the plugin's own share (median difference),
-and whether MuJoCo or robosuite were imported.
+    git archive <rev> lerobot_uncgrasp lerobot_policy_uncgrasp robots | tar -x -C /tmp/old
+    .venv/bin/python benchmarks/bench_import.py --repeats 5 --tree /tmp/old    # and an older tree
+
+Each import runs in a fresh interpreter; the runs alternate, so load from other processes hits
+them alike. Reports the median CPU time (less sensitive to load than wall time, also given) of
+each, the plugin's CPU time beyond the baseline, and whether MuJoCo or robosuite were imported.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ PLUGIN = "import lerobot_policy_uncgrasp"
 PROBE = (
     "import json, resource, sys, time; t = time.perf_counter(); c = time.process_time(); {stmt}; "
     "print(json.dumps({{'s': time.perf_counter() - t, 'cpu': time.process_time() - c, "
-    "'sim': sorted(m for m in ('mujoco', 'robosuite') if m in sys.modules)}}))"
+    "'sim': sorted({{m.split('.')[0] for m in sys.modules if m.split('.')[0] in ('mujoco', 'robosuite')}})}}))"
 )
 
 

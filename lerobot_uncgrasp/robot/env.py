@@ -55,7 +55,10 @@ class CellRobotEnv(gym.Env):
     def _observe(self) -> dict:
         obs = self.robot.get_observation()
         self._last_obs = obs
-        self.last_maps = observation_to_maps(obs)
+        # The robot's own maps of this observation when it keeps them (both cell robots do): no way
+        # back from the observation's layout.
+        maps = getattr(self.robot, "last_maps", None)
+        self.last_maps = maps if maps is not None else observation_to_maps(obs)
         if "observation.images.camera_color" in obs:
             self.last_frame = (obs["observation.images.camera_color"], obs["observation.camera_depth"])
         return {"pixels": {"color": self.last_maps.color}, "environment_state": self.last_maps.to_env_state()}

@@ -12,10 +12,11 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from lerobot_uncgrasp.cell.grasp import GraspOutcome  # noqa: E402  (the project's one outcome type; the twin fills its twin-only fields)
 from lerobot_uncgrasp.sim.camera import D415DepthModel, scale_intrinsics  # noqa: E402
 from lerobot_uncgrasp.sim.env import UncGraspBinEnv  # noqa: E402
 from lerobot_uncgrasp.sim.oracle import oracle_action  # noqa: E402
-from lerobot_uncgrasp.sim.scene import BinScene, GraspOutcome, ObjectState, SceneConfig  # noqa: E402
+from lerobot_uncgrasp.sim.scene import BinScene, ObjectState, SceneConfig  # noqa: E402
 from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams  # noqa: E402
 
 __all__ = [

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import mujoco  # the package __init__ has set MUJOCO_GL=egl before this import
 import numpy as np
 
+from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspOutcome
 from lerobot_uncgrasp.cell.spec import CameraSpec, CellSpec, load_cell
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles, tilt_of
 from lerobot_uncgrasp.perception import TopDownMaps, project_to_grid
@@ -71,19 +72,6 @@ class SceneConfig:
             value = getattr(self, name)
             if value is not None and value < 1:  # 0 would silently mean "the cell's default"
                 raise ValueError(f"{name} must be a positive size or None (the cell's), got {value}")
-
-
-@dataclass
-class GraspOutcome:
-    """What one grasp attempt did. `object_id` names the object the cup sealed on (if any)."""
-
-    success: bool
-    refused: bool = False
-    reason: str = ""
-    object_id: str | None = None
-    sealed: bool = False
-    tore_off: bool = False
-    seal: SealResult | None = None
 
 
 @dataclass
@@ -456,12 +444,17 @@ class BinScene:
                              c.approach_standoff + c.approach_overshoot, self.suction)
 
     def execute_grasp(self, action) -> GraspOutcome:
-        """Run one grasp primitive; refused actions (see `check_action`) move nothing."""
+        """Run one grasp primitive; refused actions (see `check_action`) move nothing.
+
+        Returns the cell's `GraspOutcome` (the one outcome type of the project): `success`,
+        `refused` / `reason` (the refusal or why it failed: no seal, tore off, ...), and the
+        twin-only `object_id` (the object sealed on), `sealed`, `tore_off` and `seal`."""
         self._require_scene()
         reason = self.check_action(action)
-        if reason is not None:
-            return GraspOutcome(success=False, refused=True, reason=reason)
         a = np.asarray(action, dtype=np.float64).reshape(5)
+        command = GraspCommand(*(float(v) for v in a))
+        if reason is not None:
+            return GraspOutcome(command=command, executed=False, error=reason)
         c = self.config
         axis, start = self._axis(a), self._pregrasp(a)
         limit = c.approach_standoff + c.approach_overshoot
@@ -470,17 +463,17 @@ class BinScene:
         if collision:
             driver.retreat()
             self._settle(c.settle_after_grasp)
-            return GraspOutcome(success=False, reason=collision)
+            return GraspOutcome(command=command, executed=True, note=collision)
         first = evaluate_seal(self.model, self.data, start, axis, limit, self.suction)
         travel = limit if math.isnan(first.contact_distance) else first.contact_distance + 0.001
         collision = driver.approach(start, axis, travel)
         # The seal is judged where the lip really is now (objects may have shifted under it).
         lip = driver.lip_position()
         seal = evaluate_seal(self.model, self.data, lip - 0.01 * axis, axis, 0.01 + c.approach_overshoot, self.suction)
-        outcome = GraspOutcome(success=False, seal=seal, reason=collision or seal.reason)
+        outcome = GraspOutcome(command=command, executed=True, seal=seal, note=collision or seal.reason)
         if not seal.sealed and not collision and not math.isnan(first.contact_distance):
             collision = driver.approach(start, axis, first.contact_distance + c.contact_push)
-            outcome.reason = collision or seal.reason
+            outcome.note = collision or seal.reason
         vacuum = None
         if seal.sealed and not collision:
             i = self._object_bodies.index(seal.body_id)
@@ -495,17 +488,18 @@ class BinScene:
             i = self._object_bodies.index(seal.body_id)
             risen = float(self.data.xpos[seal.body_id][2]) - z0
             if held and risen > 0.5 * self.cell.lift_height:
-                outcome.success, outcome.reason = True, "held"
+                outcome.success, outcome.note = True, "held"
+                outcome.part_present_after_lift = outcome.part_present_after_transport = True
                 vacuum.release(self.data)
                 self._remove(i)
                 self.picked[i] = True
             elif held:
                 vacuum.release(self.data)
-                outcome.reason = f"object did not come up with the cup (rose {risen * 1e3:.0f} mm: pinned or caught)"
+                outcome.note = f"object did not come up with the cup (rose {risen * 1e3:.0f} mm: pinned or caught)"
             else:
                 vacuum.release(self.data)
                 outcome.tore_off = True
-                outcome.reason = f"tore off during the lift (peak load {vacuum.peak_ratio:.2f} of the vacuum's hold)"
+                outcome.note = f"tore off during the lift (peak load {vacuum.peak_ratio:.2f} of the vacuum's hold)"
         driver.retreat()
         self._set_cup_contacts(True)
         self._settle(c.settle_after_grasp)

@@ -8,6 +8,10 @@ Top-down maps live on the metric workspace grid of `lerobot_uncgrasp.cell.worksp
 OBS_COLOR = "observation.images.color"  # (3, H, W) float32 in [0, 1]
 OBS_HEIGHT = "observation.height"  # (1, H, W) float32, metres above the bin floor; 0 where invalid
 OBS_MASK = "observation.valid_mask"  # (1, H, W) float32, 1 where the cell saw valid depth
+# The grasp envs serve the maps under these keys; LeRobot's `preprocess_observation` prefixes them
+# with "observation.", which gives OBS_HEIGHT and OBS_MASK.
+ENV_HEIGHT = OBS_HEIGHT.removeprefix("observation.")
+ENV_MASK = OBS_MASK.removeprefix("observation.")
 
 # Raw camera frames, kept for datasets and for recomputing the maps.
 RAW_COLOR = "observation.images.camera_color"  # (h, w, 3) uint8
@@ -32,3 +36,8 @@ DONE = "next.done"  # (1,) bool
 
 # The scene a frame was taken in (pretraining datasets and grasp episodes alike).
 SCENE_SEED = "scene.seed"  # (1,) int64: the seed the twin built the bin from (-1 unknown, e.g. a real bin)
+
+# How every uncgrasp dataset is opened: naming LeRobot's video decoder keeps it from probing
+# torchcodec, whose failed load here prints pages of FFmpeg errors in every process that opens a
+# dataset (the grasp and pretraining datasets hold no videos, so the choice costs nothing).
+VIDEO_BACKEND = "pyav"

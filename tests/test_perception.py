@@ -120,12 +120,14 @@ def test_bad_inputs_fail_clearly():
         project_to_grid(_color(camera), depth.astype(np.uint16), camera, GRID)
 
 
-def test_maps_round_trip_through_env_state_and_policy_batch():
+def test_env_observation_and_policy_batch_hold_the_same_maps():
     rng = np.random.default_rng(1)
     maps = TopDownMaps(rng.integers(0, 256, (6, 8, 3), dtype=np.uint8), rng.random((6, 8), dtype=np.float32),
                        rng.random((6, 8)) > 0.3)
-    height, mask = TopDownMaps.env_state_to_maps(torch.from_numpy(maps.to_env_state())[None], 6, 8)
+    obs = maps.to_env_observation()
+    height, mask = torch.from_numpy(obs["height"])[None], torch.from_numpy(obs["valid_mask"])[None]
     batch = maps.to_policy_batch()
+    assert obs["pixels"]["color"].shape == (6, 8, 3) and obs["pixels"]["color"] is not maps.color
     assert torch.equal(height, batch["observation.height"]) and torch.equal(mask, batch["observation.valid_mask"])
     assert batch["observation.images.color"].shape == (1, 3, 6, 8) and batch["observation.images.color"].max() <= 1
 

@@ -9,11 +9,12 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 
 from lerobot_uncgrasp.cell.spec import load_cell
-from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.envs.configs import UncGraspCellEnvConfig
+from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.envs.configs import GRASP_METRICS, UncGraspCellEnvConfig
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuctionCellSimConfig
 
 H, W = 24, 32
@@ -28,7 +29,7 @@ def cell(tmp_path):
 
 
 def highest_point(obs, grid):
-    height, mask = (obs["environment_state"][i * H * W:(i + 1) * H * W].reshape(H, W) for i in (0, 1))
+    height, mask = obs["height"][0], obs["valid_mask"][0]
     row, col = np.unravel_index(np.argmax(np.where(mask > 0, height, -1)), (H, W))
     x, y = grid.pixel_to_xy(row, col)
     return np.array([x, y, height[row, col], 0.0, 0.0], np.float32)
@@ -36,23 +37,26 @@ def highest_point(obs, grid):
 
 def test_twin_through_the_robot_interface_keeps_the_env_contract(cell, tmp_path):
     from lerobot.envs.factory import make_env
-    from lerobot.envs.utils import preprocess_observation
+    from lerobot.envs.utils import prepare_canonical_observation
 
     robot = FrankaSuctionCellSimConfig(cell=str(cell), num_objects=2, camera_width=160, camera_height=120, calibration_dir=tmp_path / "c")
     cfg = UncGraspCellEnvConfig(robot=robot, map_height=H, map_width=W, max_attempts=2)
-    vec = make_env(cfg, n_envs=1)[cfg.type][0]  # what lerobot-eval builds
+    vec = make_env(cfg, n_envs=1)[cfg.task][0]  # what lerobot-eval builds: {task: {task id: vector env}}
     obs, info = vec.reset(seed=[7])
-    assert obs["pixels"]["color"].shape == (1, H, W, 3) and obs["environment_state"].shape == (1, 2 * H * W)
-    env = vec.envs[0].unwrapped
-    batch = cfg.get_env_processors()[0](preprocess_observation(obs))
-    np.testing.assert_allclose(batch[OBS_HEIGHT][0, 0].numpy(), env.last_maps.height, atol=1e-6)
-    assert batch[OBS_MASK].shape == (1, 1, H, W) and batch["observation.images.color"].shape == (1, 3, H, W)
-    action = highest_point({k: v[0] for k, v in obs.items() if k == "environment_state"}, env.robot.grid)
+    assert vec.metadata.get("canonical_observations")  # LeRobot serves the env's maps in the policy's keys
+    assert obs[OBS_COLOR].shape == (1, H, W, 3) and obs[OBS_HEIGHT].shape == (1, 1, H, W)
+    batch = cfg.get_env_processors()[0](prepare_canonical_observation(obs))
+    assert batch[OBS_MASK].shape == (1, 1, H, W) and batch[OBS_COLOR].shape == (1, 3, H, W)
+    assert set(torch.unique(batch[OBS_MASK]).tolist()) <= {0.0, 1.0}
+    assert (batch[OBS_HEIGHT] * batch[OBS_MASK]).max() > 0.0  # two objects lie in the bin
+    grid = load_cell(str(cell)).grid.resized(H, W)
+    action = highest_point({"height": obs[OBS_HEIGHT][0], "valid_mask": obs[OBS_MASK][0]}, grid)
     obs, reward, terminated, truncated, info = vec.step(action[None])
-    assert reward[0] in (0.0, 1.0) and INFO_KEYS <= set(info) and "failure_reason" in info
-    assert env.attempts == 1 and env.robot.objects_remaining == 2 - int(reward[0])
+    metrics = info["metrics"]  # what LeRobot's vector env passes on of the env's info
+    assert reward[0] in (0.0, 1.0) and set(GRASP_METRICS) <= set(metrics)
+    assert metrics["attempts"][0] == 1 and metrics["objects_remaining"][0] == 2 - int(reward[0])
+    assert metrics["grasp_success"][0] == reward[0]
     vec.close()
-    assert not env.robot.is_connected
 
 
 def test_refused_grasp_is_a_zero_reward_step_that_moves_nothing(cell, tmp_path):
@@ -119,4 +123,4 @@ def test_lerobot_eval_runs_a_policy_on_the_cell_robot_interface(cell, tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env={**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"})
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
-    assert info["per_group"]["uncgrasp_cell"]["n_episodes"] == 1 and "pc_success" in info["per_group"]["uncgrasp_cell"]
+    assert info["per_group"]["cell"]["n_episodes"] == 1 and "pc_success" in info["per_group"]["cell"]

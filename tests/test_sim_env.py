@@ -36,11 +36,12 @@ def test_check_env(env):
 def test_observation_and_info_contract(env):
     obs, info = env.reset(seed=0)
     assert obs["pixels"]["color"].shape == (H, W, 3) and obs["pixels"]["color"].dtype == np.uint8
-    assert obs["environment_state"].shape == (2 * H * W,) and obs["environment_state"].dtype == np.float32
+    assert obs["height"].shape == obs["valid_mask"].shape == (1, H, W) and obs["height"].dtype == np.float32
     u = env.unwrapped
     color, depth = u.last_frame
     assert color.shape == (120, 160, 3) and depth.shape == (120, 160)
-    np.testing.assert_array_equal(u.last_maps.to_env_state(), obs["environment_state"])
+    np.testing.assert_array_equal(u.last_maps.height, obs["height"][0])
+    np.testing.assert_array_equal(u.last_maps.mask, obs["valid_mask"][0] > 0)
     assert info["objects_total"] == info["objects_remaining"] == 3
     assert info["is_success"] is False and info["refused"] is False
 
@@ -71,22 +72,23 @@ def test_refused_actions_and_truncation(env):
 def test_same_seed_same_observation(env):
     a, _ = env.reset(seed=5)
     b, _ = env.reset(seed=5)
-    np.testing.assert_array_equal(a["environment_state"], b["environment_state"])
+    np.testing.assert_array_equal(a["height"], b["height"])
     np.testing.assert_array_equal(a["pixels"]["color"], b["pixels"]["color"])
 
 
 def test_env_config_and_processor():
     from lerobot.envs.configs import EnvConfig
-    from lerobot.envs.utils import preprocess_observation
+    from lerobot.envs.utils import prepare_canonical_observation
 
     cfg = EnvConfig.get_choice_class("uncgrasp_bin")(task="hard", num_objects=2, map_height=H, map_width=W,
                                                        camera_width=160, camera_height=120, max_attempts=2)
     assert cfg.gym_id == "uncgrasp_bin/hard"
-    envs = cfg.create_envs(n_envs=1)
-    vec = envs["uncgrasp_bin"][0]
+    from lerobot.envs.factory import make_env
+
+    vec = make_env(cfg, n_envs=1)["hard"][0]  # {task: {task id: vector env}}
     obs, _ = vec.reset(seed=[0])
     pre, _ = cfg.get_env_processors()
-    batch = pre(preprocess_observation(obs))
+    batch = pre(prepare_canonical_observation(obs))
     assert batch[OBS_COLOR].shape == (1, 3, H, W)
     assert batch[OBS_HEIGHT].shape == (1, 1, H, W) and batch[OBS_MASK].shape == (1, 1, H, W)
     assert set(torch.unique(batch[OBS_MASK]).tolist()) <= {0.0, 1.0}

@@ -35,7 +35,6 @@ committed, and hands back the attempts of the bin in flight, so nothing is lost 
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import shutil
@@ -59,8 +58,10 @@ from lerobot_uncgrasp.constants import (
     RAW_DEPTH,
     REWARD,
     SCENE_SEED,
+    VIDEO_BACKEND,
 )
 from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
+from lerobot_uncgrasp.datasets.lerobot_adapter import per_channel_map_stats
 from lerobot_uncgrasp.perception.topdown import TopDownMaps
 
 logger = logging.getLogger(__name__)
@@ -74,9 +75,6 @@ LEGACY_SCENE_SEED = "episode.scene_seed"  # SCENE_SEED's name in grasp episodes 
 
 EPISODE_FPS = 1  # one attempt per "second": LeRobot needs an fps; timestamps are attempt indices
 DEFAULT_TASK = "pick the objects out of the bin"
-# Grasp episodes hold no videos; naming the backend keeps LeRobot from probing torchcodec (whose
-# failed load here prints pages of FFmpeg errors in every process that opens a dataset).
-VIDEO_BACKEND = "pyav"
 
 
 def grasp_episode_features(grid_shape: tuple[int, int], camera_shape: tuple[int, int] | None = None) -> dict:
@@ -384,42 +382,16 @@ class GraspEpisodeWriter:
                 metadata_buffer_size=1,
                 video_backend=VIDEO_BACKEND,
             )
-        for attempt in attempts:
-            ds.add_frame(attempt.to_frame(self.features))
-        with _consistent_map_stats():
+        frames = [attempt.to_frame(self.features) for attempt in attempts]
+        for frame in frames:
+            ds.add_frame(frame)
+        with per_channel_map_stats(ds, lambda: frames):
             ds.save_episode()
         ds.finalize()
         self._transaction.commit()
         self._num_episodes += 1
         self._num_frames += len(attempts)
 
-
-
-@contextlib.contextmanager
-def _consistent_map_stats():
-    """Work around LeRobot 0.6.1: the stats of an N-d float feature (our (1, H, W) maps) come out
-    (W,) for an episode of several frames (the running-stats path flattens all but the last axis)
-    but (1, H, W) for a one-frame episode, and aggregating both fails. A one-attempt bin is normal
-    here, so give it the multi-frame layout."""
-    import lerobot.datasets.dataset_writer as dataset_writer
-    from lerobot.datasets.compute_stats import get_feature_stats
-
-    original = dataset_writer.compute_episode_stats
-
-    def compute(episode_data, features, *args, **kwargs):
-        stats = original(episode_data, features, *args, **kwargs)
-        for key, ft in features.items():
-            if key in stats and ft["dtype"] not in ("image", "video", "string", "language") and len(ft["shape"]) >= 2:
-                data = np.asarray(episode_data[key])
-                if data.shape[0] == 1:
-                    stats[key] = get_feature_stats(data.reshape(-1, data.shape[-1]), axis=0, keepdims=False)
-        return stats
-
-    dataset_writer.compute_episode_stats = compute
-    try:
-        yield
-    finally:
-        dataset_writer.compute_episode_stats = original
 
 
 def _shape_to_tuple(ft: dict) -> dict:

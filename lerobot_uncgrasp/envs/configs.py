@@ -1,28 +1,26 @@
-"""The LeRobot `EnvConfig`s of uncgrasp and their env processor: "uncgrasp_bin" (the twin; tasks
-regular / hard / mixed) and "uncgrasp_cell" (any cell robot, real or twin, as a grasp env).
+"""The LeRobot `EnvConfig`s of uncgrasp: "uncgrasp_bin" (the twin; tasks regular / hard / mixed)
+and "uncgrasp_cell" (any cell robot, real or twin, as a grasp env).
 
 `lerobot-eval --env.type=uncgrasp_bin --env.task=hard --policy.path=<checkpoint>` builds the gym
-env `uncgrasp_bin/<task>` (registered on import of this module) and runs the env processor
-`UncGraspEnvStateToMapsStep`, which unpacks `observation.environment_state` into the policy's
-OBS_HEIGHT and OBS_MASK (LeRobot's `preprocess_observation` already turns `pixels.color` into
-OBS_COLOR).
+env `uncgrasp_bin/<task>` (registered on import of this module). Its observation is the top-down
+maps as they are: `pixels/color` (H, W, 3) uint8, `height` and `valid_mask` (1, H, W) float32, which
+LeRobot's `preprocess_observation` turns into the policy's OBS_COLOR, OBS_HEIGHT and OBS_MASK
+(it passes extra observation keys through under `observation.<key>`), so no env processor step
+has to unpack anything.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import dataclasses
+from dataclasses import dataclass, field
 
 import gymnasium as gym
-from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
+from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.processor import PolicyProcessorPipeline
-from lerobot.processor.pipeline import ObservationProcessorStep, ProcessorStepRegistry
 from lerobot.robots.config import RobotConfig
-from lerobot.utils.constants import OBS_ENV_STATE
 
-from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.perception import TopDownMaps
+from lerobot_uncgrasp.constants import ACTION, ENV_HEIGHT, ENV_MASK, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, SuctionCellConfig
 
 BIN_ENV_TYPE = "uncgrasp_bin"
@@ -49,38 +47,15 @@ def register_gym_envs() -> None:
             gym.register(id=cell_gym_id(robot_type), entry_point=CELL_ENTRY_POINT, disable_env_checker=True)
 
 
-@ProcessorStepRegistry.register(name="uncgrasp_env_state_to_maps")
-@dataclass
-class UncGraspEnvStateToMapsStep(ObservationProcessorStep):
-    """`observation.environment_state` (B, 2*H*W) -> OBS_HEIGHT and OBS_MASK (B, 1, H, W)."""
+# The numeric info of a grasp step that LeRobot's vector envs pass on to `lerobot-eval` (0.7 keeps
+# only `is_success` and `info["metrics"]` of an env's info).
+GRASP_METRICS = ("grasp_success", "objects_total", "objects_remaining", "refused", "attempts")
 
-    map_height: int = 96
-    map_width: int = 128
 
-    def observation(self, observation):
-        if OBS_ENV_STATE not in observation:
-            return observation
-        obs = dict(observation)
-        state = obs.pop(OBS_ENV_STATE)
-        if state.ndim == 1:
-            state = state.unsqueeze(0)
-        height, mask = TopDownMaps.env_state_to_maps(state, self.map_height, self.map_width)
-        obs[OBS_HEIGHT] = height.float()
-        obs[OBS_MASK] = mask.float()
-        return obs
-
-    def get_config(self) -> dict:
-        return {"map_height": self.map_height, "map_width": self.map_width}
-
-    def transform_features(self, features):
-        out = {k: dict(v) for k, v in features.items()}
-        for group in out.values():
-            group.pop(OBS_ENV_STATE, None)
-        shape = (1, self.map_height, self.map_width)
-        out.setdefault(PipelineFeatureType.OBSERVATION, {})
-        out[PipelineFeatureType.OBSERVATION][OBS_HEIGHT] = PolicyFeature(type=FeatureType.STATE, shape=shape)
-        out[PipelineFeatureType.OBSERVATION][OBS_MASK] = PolicyFeature(type=FeatureType.STATE, shape=shape)
-        return out
+def with_grasp_metrics(info: dict) -> dict:
+    """`info` with `info["metrics"]`: its GRASP_METRICS as floats."""
+    info["metrics"] = {name: float(info[name]) for name in GRASP_METRICS if name in info}
+    return info
 
 
 def grasp_env_spaces(grid, cell) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
@@ -92,7 +67,8 @@ def grasp_env_spaces(grid, cell) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
     H, W = grid.shape
     observation_space = spaces.Dict({
         "pixels": spaces.Dict({"color": spaces.Box(0, 255, (H, W, 3), dtype=np.uint8)}),
-        "environment_state": spaces.Box(-1.0, 2.0, (2 * H * W,), dtype=np.float32),
+        ENV_HEIGHT: spaces.Box(-1.0, 2.0, (1, H, W), dtype=np.float32),  # metres above the bin floor
+        ENV_MASK: spaces.Box(0.0, 1.0, (1, H, W), dtype=np.float32),
     })
     z_lo, z_hi = cell.grasp_z_limits
     t = cell.max_tilt
@@ -112,19 +88,16 @@ def map_env_features(height: int, width: int) -> tuple[dict[str, PolicyFeature],
     features = {
         ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
         "pixels/color": PolicyFeature(type=FeatureType.VISUAL, shape=(height, width, 3)),
-        "height": PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
-        "valid_mask": PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
+        ENV_HEIGHT: PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
+        ENV_MASK: PolicyFeature(type=FeatureType.STATE, shape=(1, height, width)),
     }
-    features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, "height": OBS_HEIGHT, "valid_mask": OBS_MASK}
+    features_map = {ACTION: ACTION, "pixels/color": OBS_COLOR, ENV_HEIGHT: OBS_HEIGHT, ENV_MASK: OBS_MASK}
     return features, features_map
 
 
-def map_env_processors(height: int, width: int):
-    """The env pre/post processors: `environment_state` back into the height and mask maps."""
-    return (
-        PolicyProcessorPipeline(steps=[UncGraspEnvStateToMapsStep(height, width)]),
-        PolicyProcessorPipeline(steps=[]),
-    )
+def map_env_processors():
+    """The env pre/post processors: none needed (the env serves the maps in the policy's keys)."""
+    return PolicyProcessorPipeline(steps=[]), PolicyProcessorPipeline(steps=[])
 
 
 @EnvConfig.register_subclass(BIN_ENV_TYPE)
@@ -177,7 +150,7 @@ class UncGraspBinEnvConfig(EnvConfig):
         }
 
     def get_env_processors(self):
-        return map_env_processors(self.map_height, self.map_width)
+        return map_env_processors()
 
 
 @EnvConfig.register_subclass(CELL_ENV_TYPE)
@@ -222,7 +195,7 @@ class UncGraspCellEnvConfig(EnvConfig):
         return {"robot_config": self.robot, "max_attempts": self.max_attempts, "render_mode": "rgb_array"}
 
     def get_env_processors(self):
-        return map_env_processors(self.map_height, self.map_width)
+        return map_env_processors()
 
 
 register_gym_envs()

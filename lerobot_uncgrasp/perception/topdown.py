@@ -9,7 +9,7 @@ import torch
 
 from lerobot_uncgrasp.cell.spec import CameraSpec
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.constants import ENV_HEIGHT, ENV_MASK, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 
 COLOR_LEVELS = 255.0  # a uint8 colour channel's full scale
 
@@ -60,18 +60,14 @@ class TopDownMaps:
             OBS_MASK: torch.tensor(arrays[OBS_MASK])[None].to(device),
         }
 
-    def to_env_state(self) -> np.ndarray:
-        """(2*H*W,) float32: height then mask, flattened; how the gym env carries the maps that
-        LeRobot's `preprocess_observation` would otherwise drop (it keeps `environment_state`)."""
-        return np.concatenate([self.height.ravel(), self.mask.ravel().astype(np.float32)]).astype(np.float32)
-
-    @staticmethod
-    def env_state_to_maps(env_state: torch.Tensor, height: int, width: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Inverse of `to_env_state` on a batch (B, 2*H*W) -> height (B, 1, H, W), mask (B, 1, H, W)."""
-        if env_state.shape[-1] != 2 * height * width:
-            raise ValueError(f"environment_state has {env_state.shape[-1]} values, expected 2*{height}*{width}")
-        maps = env_state.reshape(-1, 2, height, width)
-        return maps[:, :1], maps[:, 1:]
+    def to_env_observation(self) -> dict:
+        """The grasp envs' observation: `{"pixels": {"color": (H, W, 3) uint8}, "height": (1, H, W)
+        float32, "valid_mask": (1, H, W) float32}` (fresh arrays; see `constants.ENV_HEIGHT`)."""
+        return {
+            "pixels": {"color": self.color.copy()},
+            ENV_HEIGHT: self.height[None].astype(np.float32),
+            ENV_MASK: self.mask[None].astype(np.float32),
+        }
 
 
 def to_policy_layout(maps: TopDownMaps) -> dict[str, np.ndarray]:

@@ -12,18 +12,27 @@ path, after augmentation, so a rotated height map always comes with consistently
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import torch
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.processor import (
+    EnvTransition,
     ObservationProcessorStep,
     PolicyAction,
     PolicyProcessorPipeline,
     ProcessorStepRegistry,
+    TransitionKey,
 )
-from lerobot.processor import converters as _lerobot_converters
-from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+from lerobot.processor.converters import (
+    batch_to_transition,
+    policy_action_to_transition,
+    transition_to_batch,
+    transition_to_policy_action,
+)
+from lerobot.processor.factory import make_default_policy_processor_steps
+from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PREPROCESSOR_DEFAULT_NAME
 
 from lerobot_uncgrasp.constants import (
     GRASP_PIXEL,
@@ -40,25 +49,22 @@ from lerobot_uncgrasp.perception.topdown import color_to_unit
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 
 BOOTSTRAP_WEIGHTS = "bootstrap.weights"  # optional (B, N) per-agent sample weights
+# A valid height farther than this from the bin floor is a unit or calibration error, not a scene.
+MAX_ABS_HEIGHT_M = 2.0
 SUPERVISION_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK, GRASP_PIXEL, GRASP_Q, GRASP_UNCERTAINTY, BOOTSTRAP_WEIGHTS)
 
 
-def keep_supervision_keys_through_processors() -> None:
-    """Make LeRobot's batch <-> transition converters carry uncgrasp's supervision keys.
+def batch_to_uncgrasp_transition(batch: dict[str, Any]) -> EnvTransition:
+    """LeRobot's `batch_to_transition`, carrying uncgrasp's supervision keys as complementary data.
 
-    `lerobot.processor.converters.batch_to_transition` keeps only `observation.*`, action, reward,
-    done and a fixed tuple of complementary keys, so `lerobot-train`'s preprocessor would silently
-    drop "target.q", "grasp.pixel", ... before `forward` sees them. Appending them to that tuple
-    makes them travel as complementary data (and come back out of `transition_to_batch`) in every
-    pipeline, including the ones `make_pre_post_processors` loads from a checkpoint. Idempotent.
-    """
-    present = tuple(_lerobot_converters._COMPLEMENTARY_KEYS)
-    extra = tuple(k for k in SUPERVISION_KEYS if k not in present)
-    if extra:
-        _lerobot_converters._COMPLEMENTARY_KEYS = present + extra
-
-
-keep_supervision_keys_through_processors()
+    LeRobot's converter keeps only `observation.*`, action, reward, done and a fixed set of
+    complementary keys, so "target.q", "grasp.pixel", ... would not reach `forward`. Its inverse,
+    `transition_to_batch`, already puts all complementary data back into the batch."""
+    transition = batch_to_transition(batch)
+    supervision = {k: batch[k] for k in SUPERVISION_KEYS if k in batch}
+    if supervision:
+        transition[TransitionKey.COMPLEMENTARY_DATA] = {**(transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}), **supervision}
+    return transition
 
 
 def sanitize_maps(observation: dict[str, Any], height: int, width: int) -> dict[str, Any]:
@@ -97,7 +103,16 @@ def sanitize_maps(observation: dict[str, Any], height: int, width: int) -> dict[
         raise ValueError(
             f"batch sizes differ: {OBS_COLOR} {tuple(color.shape)}, {OBS_HEIGHT} {tuple(h.shape)}, {OBS_MASK} {tuple(m.shape)}"
         )
+    if h.shape[0] == 0:
+        raise ValueError(f"uncgrasp got an empty batch (0 samples in {OBS_HEIGHT} {tuple(h.shape)}): give at least one observation")
     valid = torch.isfinite(h) & (torch.nan_to_num(m, nan=0.0) > 0.5)
+    implausible = valid & (h.abs() > MAX_ABS_HEIGHT_M)
+    if implausible.any():
+        worst = float(h[implausible].abs().max())
+        raise ValueError(
+            f"{OBS_HEIGHT} holds {int(implausible.sum())} valid heights beyond +-{MAX_ABS_HEIGHT_M} m (largest {worst:.4g}): "
+            f"heights are metres above the bin floor (millimetres? a wrong floor?); mark unknown pixels invalid in {OBS_MASK}"
+        )
     out[OBS_HEIGHT] = torch.where(valid, h, torch.zeros_like(h))
     out[OBS_MASK] = valid.float()
     return out
@@ -162,7 +177,52 @@ def make_uncgrasp_pre_post_processors(
     """The uncgrasp pre- and post-processor pipelines (see the module docstring)."""
     s = make_default_policy_processor_steps(config, dataset_stats)
     sanitize = UncGraspSanitizeMapsStep(map_height=config.map_height, map_width=config.map_width)
-    return make_policy_processor_pipelines(
-        input_steps=[s.rename_observations, s.add_batch_dim, s.to_device, sanitize, s.normalize],
-        output_steps=[s.unnormalize, s.to_cpu],
+    return (
+        PolicyProcessorPipeline[dict[str, Any], dict[str, Any]](
+            steps=[s.rename_observations, s.add_batch_dim, s.to_device, sanitize, s.normalize],
+            name=POLICY_PREPROCESSOR_DEFAULT_NAME,
+            to_transition=batch_to_uncgrasp_transition,
+            to_output=transition_to_batch,
+        ),
+        PolicyProcessorPipeline[PolicyAction, PolicyAction](
+            steps=[s.unnormalize, s.to_cpu],
+            name=POLICY_POSTPROCESSOR_DEFAULT_NAME,
+            to_transition=policy_action_to_transition,
+            to_output=transition_to_policy_action,
+        ),
     )
+
+
+def make_uncgrasp_pre_post_processors_from_pretrained(
+    config: UncGraspConfig,
+    pretrained_path: str | Path,
+    revision: str | None = None,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    dataset_meta: Any | None = None,
+    preprocessor_overrides: dict[str, Any] | None = None,
+    postprocessor_overrides: dict[str, Any] | None = None,
+    preprocessor_config_filename: str = f"{POLICY_PREPROCESSOR_DEFAULT_NAME}.json",
+    postprocessor_config_filename: str = f"{POLICY_POSTPROCESSOR_DEFAULT_NAME}.json",
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """The pipelines saved with a checkpoint, with uncgrasp's batch converter (converters are not
+    serialised). LeRobot's `make_pre_post_processors(config, pretrained_path=...)` calls this."""
+    preprocessor = PolicyProcessorPipeline.from_pretrained(
+        pretrained_model_name_or_path=pretrained_path,
+        config_filename=preprocessor_config_filename,
+        overrides=preprocessor_overrides,
+        to_transition=batch_to_uncgrasp_transition,
+        to_output=transition_to_batch,
+        revision=revision,
+    )
+    postprocessor = PolicyProcessorPipeline.from_pretrained(
+        pretrained_model_name_or_path=pretrained_path,
+        config_filename=postprocessor_config_filename,
+        overrides=postprocessor_overrides,
+        to_transition=policy_action_to_transition,
+        to_output=transition_to_policy_action,
+        revision=revision,
+    )
+    return preprocessor, postprocessor

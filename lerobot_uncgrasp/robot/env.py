@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from lerobot_uncgrasp.cell.grasp import GraspRefused
-from lerobot_uncgrasp.envs.configs import grasp_env_spaces
+from lerobot_uncgrasp.envs.configs import grasp_env_spaces, with_grasp_metrics
 from lerobot_uncgrasp.robot.observation import observation_to_maps
 
 logger = logging.getLogger(__name__)
@@ -25,7 +25,7 @@ logger = logging.getLogger(__name__)
 
 class CellRobotEnv(gym.Env):
     """A cell robot as a one-grasp-per-step env. Observation: `{"pixels": {"color": (H, W, 3) uint8},
-    "environment_state": (2*H*W,) float32}` (height then mask); `last_maps` / `last_frame` as the twin env."""
+    "height": (1, H, W), "valid_mask": (1, H, W) float32}`; `last_maps` / `last_frame` as the twin env."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
@@ -61,7 +61,7 @@ class CellRobotEnv(gym.Env):
         self.last_maps = maps if maps is not None else observation_to_maps(obs)
         if "observation.images.camera_color" in obs:
             self.last_frame = (obs["observation.images.camera_color"], obs["observation.camera_depth"])
-        return {"pixels": {"color": self.last_maps.color}, "environment_state": self.last_maps.to_env_state()}
+        return self.last_maps.to_env_observation()
 
     def _remaining(self) -> int:
         return int(self.robot.objects_remaining) if hasattr(self.robot, "objects_remaining") else -1
@@ -79,7 +79,7 @@ class CellRobotEnv(gym.Env):
         if outcome is not None and not refused_reason:
             info["failure_reason"] = "" if outcome.success else (outcome.error or outcome.note)
             info["error"] = outcome.error
-        return info
+        return with_grasp_metrics(info)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -1,8 +1,8 @@
 """The gymnasium env of the twin: one step is one grasp attempt.
 
 Observation (so that `lerobot-eval` keeps it through `preprocess_observation`):
-`{"pixels": {"color": (H, W, 3) uint8}, "environment_state": (2*H*W,) float32}`, the top-down maps
-of the shared perception path (`TopDownMaps.to_env_state()`: height then mask). The raw frame is
+`{"pixels": {"color": (H, W, 3) uint8}, "height": (1, H, W) float32, "valid_mask": (1, H, W) float32}`,
+the top-down maps of the shared perception path (`TopDownMaps.to_env_observation()`). The raw frame is
 `env.unwrapped.last_frame` (color, depth) and the maps `env.unwrapped.last_maps`.
 """
 
@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 from lerobot_uncgrasp.cell.spec import load_cell
-from lerobot_uncgrasp.envs.configs import BIN_TASKS, grasp_env_spaces
+from lerobot_uncgrasp.envs.configs import BIN_TASKS, grasp_env_spaces, with_grasp_metrics
 from lerobot_uncgrasp.sim.scene import BinScene, SceneConfig
 
 
@@ -74,7 +74,7 @@ class UncGraspBinEnv(gym.Env):
 
     def _obs(self):
         maps = self.scene.observe()
-        return {"pixels": {"color": maps.color}, "environment_state": maps.to_env_state()}
+        return maps.to_env_observation()
 
     def _info(self, outcome=None, target_class: str | None = None):
         s = self.scene
@@ -95,7 +95,7 @@ class UncGraspBinEnv(gym.Env):
         }
         if outcome is not None and not outcome.refused:
             info["failure_reason"] = "" if outcome.success else outcome.reason
-        return info
+        return with_grasp_metrics(info)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -85,7 +85,7 @@ def test_every_console_script_is_a_scripts_main():
     for name, target in scripts.items():
         module, func = target.split(":")
         assert module == f"lerobot_uncgrasp.scripts.{name.replace('-', '_')}" and func == "main", target
-        assert callable(getattr(importlib.import_module(module), "main"))
+        assert callable(importlib.import_module(module).main)
     on_disk = {p.stem for p in (REPO / "lerobot_uncgrasp" / "scripts").glob("uncgrasp_*.py")}
     assert on_disk == set(SCRIPTS)
 
@@ -177,7 +177,7 @@ def test_make_dataset_keeps_typed_map_size_and_refuses_bad_input(tmp_path, capsy
                                      "--map_width=32", f"--root={tmp_path}"])
     assert (cfg.map_height, cfg.map_width, cfg.root) == (24, 32, str(tmp_path))
     assert exit_code(main, ["--num_scenes=-1", f"--root={tmp_path}"]) == 2
-    assert "num_scenes must be >= 0" in capsys.readouterr().err
+    assert "num_scenes must be at least 1" in capsys.readouterr().err
     assert exit_code(main, ["--grid_height=24"]) == 2  # the old name is gone, not silently ignored
 
 

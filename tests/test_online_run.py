@@ -119,7 +119,9 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
     assert len(after) == 3  # nothing duplicated or lost
     # the typed exploration flags reached the actors (no other setting overrode them)
     assert all(a.task.endswith("(ucb/total/fixed)") and a.ucb_ratio == pytest.approx(2.0) for a in after)
-    assert "Traceback" not in done.stdout + done.stderr  # a run that works prints no traceback
+    output = done.stdout + done.stderr
+    for noise in ("Traceback", "torchcodec", "FFmpeg", "libavutil"):  # a run that works prints no traceback
+        assert noise not in output, output[-3000:]
     for a, b in zip(before, after, strict=False):  # the attempts of the killed run are kept as they were
         np.testing.assert_array_equal(a.maps.height, b.maps.height)
         np.testing.assert_allclose(a.action, b.action)

@@ -33,6 +33,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_ACTION,
     TARGET_MASK,
     TARGET_Q,
+    VIDEO_BACKEND,
 )
 from lerobot_uncgrasp.datasets.durable import atomic_write, atomic_write_json
 from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels
@@ -409,6 +410,6 @@ def push_pretrain_dataset(root: Path, cfg: MakeDatasetConfig) -> None:
     from huggingface_hub import DatasetCard
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    ds = LeRobotDataset(cfg.repo_id, root=root)
+    ds = LeRobotDataset(cfg.repo_id, root=root, video_backend=VIDEO_BACKEND)
     ds.push_to_hub(tags=cfg.tags, license=cfg.license, private=cfg.private)
     DatasetCard(render_pretrain_card(root, cfg.repo_id, cfg.license)).push_to_hub(cfg.repo_id, repo_type="dataset")

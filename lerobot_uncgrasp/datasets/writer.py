@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_uncgrasp.constants import VIDEO_BACKEND
 from lerobot_uncgrasp.datasets.durable import FoldTransaction, atomic_write
 from lerobot_uncgrasp.datasets.lerobot_adapter import per_channel_map_stats
 
@@ -133,7 +134,7 @@ class SceneDatasetWriter:
     def open_dataset(self):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        return LeRobotDataset(self.repo_id, root=self.root)
+        return LeRobotDataset(self.repo_id, root=self.root, video_backend=VIDEO_BACKEND)
 
     # -- internals ------------------------------------------------------------------------------
 
@@ -152,13 +153,13 @@ class SceneDatasetWriter:
         existed = self._transaction.begin()
 
         if existed:
-            ds = LeRobotDataset.resume(self.repo_id, root=self.root)
+            ds = LeRobotDataset.resume(self.repo_id, root=self.root, video_backend=VIDEO_BACKEND)
         else:
             if self.root.exists():
                 self.root.rmdir()  # empty (checked on open); LeRobot wants to create it
             ds = LeRobotDataset.create(
                 self.repo_id, fps=self.fps, features=self.features, root=self.root,
-                robot_type=self.robot_type, use_videos=False, metadata_buffer_size=1,
+                robot_type=self.robot_type, use_videos=False, metadata_buffer_size=1, video_backend=VIDEO_BACKEND,
             )
         for index in indices:
             frame = self._load_frame(index)

@@ -79,7 +79,8 @@ def render_model_card(
     dataset = (train.get("dataset") or {}).get("repo_id") if isinstance(train.get("dataset"), dict) else None
     unc = uncertainty_settings(policy)
     table = "\n".join(f"| {k} | {_fmt(v)} |" for k, v in unc.items()) or "| (none found in config.json) | |"
-    excerpt_keys = ("steps", "online_steps", "strategy", "uncertainty", "ucb_schedule", "num_actors", "batch_size", "seed",
+    # (How it explored is the policy's: config.json, the table above; online_config.json says whether it learned.)
+    excerpt_keys = ("steps", "online_steps", "learn", "explore", "num_actors", "batch_size", "seed",
                     "optimizer", "dataset", "env")
     excerpt = {k: train[k] for k in excerpt_keys if k in train}
     if not excerpt:

@@ -138,9 +138,9 @@ def load_offline_frames(repo_id: str, root: str | None) -> dict[str, torch.Tenso
     once: a learner samples them thousands of times (300 scenes at 48 x 64 are about 30 MB)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
+    from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q, VIDEO_BACKEND
 
-    dataset = LeRobotDataset(repo_id, root=root)
+    dataset = LeRobotDataset(repo_id, root=root, video_backend=VIDEO_BACKEND)
     keys = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
     missing = [k for k in keys if k not in dataset.features]
     if missing:

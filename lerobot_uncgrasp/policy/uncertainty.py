@@ -1,6 +1,6 @@
 """Ensemble uncertainty maps, UCB scores and the UCB ratio schedules (the paper's Sec. III-B/C).
 
-The formulas follow the paper with its two typos fixed (DESIGN.md): the ensemble mean Q-bar is
+The formulas follow the paper with its two typos fixed: the ensemble mean Q-bar is
 the mean (1/N) over agents, and the inner sum of the QR aleatoric term runs over j = 1..N.
 """
 

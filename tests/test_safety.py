@@ -268,3 +268,9 @@ def test_zero_map_or_camera_sizes_are_refused_not_read_as_the_default():
             SceneConfig(**bad)
         with pytest.raises(ValueError, match="must be a positive size"):
             FrankaSuctionCellSimConfig(**bad)
+
+
+def test_a_corrupt_processor_file_beside_the_weights_is_named_at_load(saved):
+    (saved / "policy_preprocessor.json").write_text("not json")
+    with pytest.raises(CheckpointError, match=rf"{saved / 'policy_preprocessor.json'}: not valid JSON"):
+        UncGraspPolicy.from_pretrained(str(saved))

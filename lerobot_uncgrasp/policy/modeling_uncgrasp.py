@@ -92,15 +92,17 @@ class UncGraspPolicy(PreTrainedPolicy):
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, *, config=None, **kwargs):
         """LeRobot's loader, with the checkpoint checked first: a missing local folder is reported
-        as such (not as a bad Hub repo id), and config.json must be valid JSON (the error names it)."""
+        as such (not as a bad Hub repo id), and every JSON and safetensors file of a local folder
+        (config, weights, the processors loaded next to it) must parse, with finite weights; the
+        error names the file (`hub.verify.verify_pretrained_model`)."""
         from pathlib import Path
 
-        from lerobot_uncgrasp.hub.verify import check_local_path, read_json_file
+        from lerobot_uncgrasp.hub.verify import check_local_path, verify_pretrained_model
 
         check_local_path(pretrained_name_or_path)
         folder = Path(str(pretrained_name_or_path))
-        if folder.is_dir() and config is None:
-            read_json_file(folder / "config.json")
+        if folder.is_dir():
+            verify_pretrained_model(folder)
         return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     @classmethod

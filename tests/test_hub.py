@@ -490,7 +490,8 @@ def test_cli_reports_a_silent_hub_and_a_corrupt_checkpoint_in_one_line_with_exit
     pull = ["pull-checkpoint", f"--endpoint={silent.endpoint}", "--repo_id=user/p"]
     assert finishes(lambda: pytest.fail("unreachable") if exit_code(main, pull) != 1 else None) is None
     err = capsys.readouterr().err
-    assert err.startswith("uncgrasp-hub pull-checkpoint: error:") and silent.endpoint in err and "Traceback" not in err
+    last = err.strip().splitlines()[-1]  # after the retry warnings: the one-line error
+    assert last.startswith("uncgrasp-hub pull-checkpoint: error:") and silent.endpoint in last and "Traceback" not in err
     model = find_pretrained_model(checkpoint) / "model.safetensors"
     model.write_bytes(model.read_bytes()[:-7])  # truncated
     assert exit_code(main, ["stage-checkpoint", f"--checkpoint={checkpoint}", "--repo_id=user/p", f"--out_dir={tmp_path / 'out'}"]) == 1

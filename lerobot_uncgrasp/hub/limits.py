@@ -87,8 +87,9 @@ def install_http_timeouts() -> None:
     with _install_lock:
         if _installed:
             return
-        import httpx
         from huggingface_hub.utils import _http as hf_http
+
+        httpx = _httpx()
 
         class BoundedTransport(httpx.HTTPTransport):
             def handle_request(self, request: httpx.Request) -> httpx.Response:
@@ -107,6 +108,16 @@ def install_http_timeouts() -> None:
 
         hf_http.set_client_factory(factory)
         _installed = True
+
+
+def _httpx():
+    """The HTTP client module huggingface_hub uses: `httpx` (1.x) or its fork `httpx2` (2.x)."""
+    from huggingface_hub.utils import _http as hf_http
+
+    module = getattr(hf_http, "httpx2", None) or getattr(hf_http, "httpx", None)
+    if module is None:
+        raise ImportError("huggingface_hub's HTTP client (httpx or httpx2) was not found")
+    return module
 
 
 def endpoint_of(api) -> str:
@@ -128,8 +139,9 @@ def _chain(e: BaseException):
 
 def is_transient(e: BaseException) -> bool:
     """A failure that a later try may not see: a timeout, a refused/reset/broken connection, 5xx or 429."""
-    import httpx
     from huggingface_hub.errors import HfHubHTTPError, OfflineModeIsEnabled
+
+    httpx = _httpx()
 
     for err in _chain(e):
         if isinstance(err, OfflineModeIsEnabled):

@@ -1,13 +1,24 @@
-"""Offline training speed of the uncgrasp policy: steps/s at batch 12 and peak memory.
+"""Training-step cost of the uncgrasp policy, each new path against the old one in the same run.
 
-    python benchmarks/bench_train.py                       # the full 96x128 maps, N = 3, mv and qr
-    python benchmarks/bench_train.py --dataset_root=outputs/datasets/uncgrasp_pretrain_regular
+    .venv/bin/python benchmarks/bench_train.py                          # 96x128 maps, N = 3, batch 12, 1 thread
+    .venv/bin/python benchmarks/bench_train.py --dataset_root=DS        # adds the data path of lerobot-train
+    .venv/bin/python benchmarks/bench_train.py --output=docs/results/speed/bench_train.json
 
-One step is what `lerobot-train` does per batch on the model side: forward (with augmentation)
-and backward through all agents, gradient clipping, one Adam step. Batches come from a dataset
-made by `uncgrasp-make-dataset` when `--dataset_root` is given (their loading is timed apart),
-else from random maps of the right shapes. Ratios are against an N = 1 mv agent without
-augmentation measured in the same run, so they stay comparable across machines.
+Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train and the learners do):
+  dense/full vs dense/crop     a dense offline step with augmentation, N agents, on the whole map
+                               (the old path) or on `--crop` windows (`--policy.dense_crop`);
+  transition/<map>/full|local  a learner step on grasp transitions (one agent, as the online
+                               learners run), full-map path (`local_transition_loss=False`) or local,
+                               at the half map and the full map: their ratio is what the map size costs;
+  .../nchw                     the same with the channels-first encoder (the old memory layout).
+With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
+(`LeRobotDataset.__getitem__`: maps, targets and the camera frames it stores), collating, and the
+policy's preprocessor, in this process (as with --num_workers=0); and the learners' data path
+(`Learner._transition_batch` and the preprocessor on a replay batch).
+
+Timing: CPU seconds of this process (all threads), the median over `--repeats` rounds in which the
+cases are interleaved, so that other jobs on a shared machine hit every case alike; wall seconds
+are given too. Ratios are of medians measured in the same run.
 """
 
 from __future__ import annotations
@@ -15,111 +26,181 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import statistics
 import time
 
+import numpy as np
 import torch
 
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
+from lerobot_uncgrasp.constants import (
+    ACTION,
+    GRASP_PIXEL,
+    OBS_COLOR,
+    OBS_HEIGHT,
+    OBS_MASK,
+    REWARD,
+    TARGET_ACTION,
+    TARGET_MASK,
+    TARGET_Q,
+)
 
 KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
 
 
-def random_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str, torch.Tensor]:
+def dense_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
-    height = torch.rand(batch_size, 1, H, W, generator=g) * 0.08
+    mask = (torch.rand(batch_size, 1, H, W, generator=g) > 0.05).float()
     return {
         OBS_COLOR: torch.rand(batch_size, 3, H, W, generator=g),
-        OBS_HEIGHT: height,
-        OBS_MASK: (torch.rand(batch_size, 1, H, W, generator=g) > 0.05).float(),
+        OBS_HEIGHT: torch.rand(batch_size, 1, H, W, generator=g) * 0.08 * mask,
+        OBS_MASK: mask,
         TARGET_Q: torch.rand(batch_size, H, W, generator=g),
         TARGET_ACTION: (torch.rand(batch_size, 2, H, W, generator=g) - 0.5) * 0.6,
-        TARGET_MASK: torch.ones(batch_size, H, W),
+        TARGET_MASK: (torch.rand(batch_size, H, W, generator=g) > 0.5).float(),
     }
 
 
-def dataset_batches(root: str, batch_size: int, n: int) -> tuple[list[dict], float]:
-    """n batches read through LeRobotDataset, and the mean seconds to load one item."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    ds = LeRobotDataset("local/bench", root=root)
-    t0 = time.perf_counter()
-    items = [ds[i % len(ds)] for i in range(batch_size * n)]
-    per_item = (time.perf_counter() - t0) / len(items)
-    batches = [{k: torch.stack([it[k] for it in items[b * batch_size:(b + 1) * batch_size]]) for k in KEYS} for b in range(n)]
-    return batches, per_item
+def transition_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    batch = {k: v for k, v in dense_batch(batch_size, H, W, seed).items() if k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)}
+    batch[ACTION] = torch.cat([torch.rand(batch_size, 3, generator=g), (torch.rand(batch_size, 2, generator=g) - 0.5) * 0.6], 1)
+    batch[GRASP_PIXEL] = torch.stack([torch.randint(0, H, (batch_size,), generator=g),
+                                      torch.randint(0, W, (batch_size,), generator=g)], dim=1)
+    batch[REWARD] = torch.randint(0, 2, (batch_size, 1), generator=g).float()
+    return batch
 
 
-def time_training(batches, steps: int, warmup: int, device: str, **config) -> dict:
-    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
-    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+def make_step(batch: dict, channels_last: bool = True, **config):
+    """A closure running one training step on `batch` with a fresh policy of `config`."""
+    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
 
-    H, W = batches[0][OBS_HEIGHT].shape[-2:]
-    cfg = UncGraspConfig(map_height=H, map_width=W, device=device, **config)
+    H, W = batch[OBS_HEIGHT].shape[-2:]
+    cfg = UncGraspConfig(map_height=H, map_width=W, device="cpu", **config)
     torch.manual_seed(0)
-    policy = UncGraspPolicy(cfg).to(device).train()
+    policy = UncGraspPolicy(cfg).train()
+    policy.model.actor_trunk.channels_last = policy.model.critic_trunk.channels_last = channels_last
     optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
-    params = [p for group in policy.get_optim_params() for p in group["params"]]
-    if device.startswith("cuda"):
-        torch.cuda.reset_peak_memory_stats()
 
-    def step(batch):
-        batch = {k: v.to(device) for k, v in batch.items()}
+    def step():
         loss, _ = policy.forward(batch)
         optimizer.zero_grad()
         loss.backward()
-        torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip_norm)
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip_norm)
         optimizer.step()
-        return float(loss.detach())
 
-    for i in range(warmup):
-        step(batches[i % len(batches)])
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-    t0 = time.perf_counter()
-    for i in range(steps):
-        loss = step(batches[i % len(batches)])
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-    seconds = (time.perf_counter() - t0) / steps
-    out = {"seconds_per_step": seconds, "steps_per_s": 1.0 / seconds, "last_loss": loss,
-           "num_params": sum(p.numel() for p in params)}
-    if device.startswith("cuda"):
-        out["peak_gpu_mib"] = torch.cuda.max_memory_allocated() / 2**20
-    return out
+    return step
+
+
+def measure(cases: dict, repeats: int, warmup: int = 1) -> dict[str, dict[str, float]]:
+    for fn in cases.values():
+        for _ in range(warmup):
+            fn()
+    times = {name: {"cpu": [], "wall": []} for name in cases}
+    for _ in range(repeats):
+        for name, fn in cases.items():
+            wall, cpu = time.perf_counter(), time.process_time()
+            fn()
+            times[name]["cpu"].append(time.process_time() - cpu)
+            times[name]["wall"].append(time.perf_counter() - wall)
+    return {name: {f"{clock}_s": statistics.median(v) for clock, v in t.items()} for name, t in times.items()}
+
+
+def data_path_cases(root: str, batch_size: int, H: int, W: int) -> dict:
+    """lerobot-train's data path (decode + collate + preprocessor) and the learners' (replay batch
+    -> tensors -> preprocessor), each as a closure producing one batch."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from torch.utils.data import default_collate
+
+    from lerobot_uncgrasp.online.learner import Learner
+    from lerobot_uncgrasp.policy import UncGraspConfig, make_uncgrasp_pre_post_processors
+
+    ds = LeRobotDataset("local/bench", root=root)
+    cfg = UncGraspConfig(map_height=H, map_width=W, device="cpu")
+    pre, _ = make_uncgrasp_pre_post_processors(cfg)
+    rng = np.random.default_rng(0)
+
+    def lerobot_train_batch():
+        items = [ds[int(i)] for i in rng.integers(0, len(ds), batch_size)]
+        return pre(default_collate(items))
+
+    g = np.random.default_rng(1)
+    replay = {
+        OBS_COLOR: g.integers(0, 255, (batch_size, 3, H, W), dtype=np.uint8),
+        OBS_HEIGHT: g.random((batch_size, 1, H, W), dtype=np.float32) * 0.05,
+        OBS_MASK: np.ones((batch_size, 1, H, W), np.float32),
+        ACTION: g.random((batch_size, 5), dtype=np.float32),
+        GRASP_PIXEL: np.stack([g.integers(0, H, batch_size), g.integers(0, W, batch_size)], 1),
+        REWARD: g.random((batch_size, 1), dtype=np.float32).round(),
+    }
+
+    def learner_batch():
+        return pre(Learner._transition_batch(None, replay))
+
+    features = sorted(k for k in ds.features if not k.startswith(("index", "task", "episode", "frame", "timestamp")))
+    return {"data/lerobot_train": lerobot_train_batch, "data/learner": learner_batch}, features
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--dataset_root", default=None)
-    ap.add_argument("--batch_size", type=int, default=12)
     ap.add_argument("--height", type=int, default=96)
     ap.add_argument("--width", type=int, default=128)
-    ap.add_argument("--steps", type=int, default=5)
-    ap.add_argument("--warmup", type=int, default=1)
-    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--batch_size", type=int, default=12)
+    ap.add_argument("--ensemble_size", type=int, default=3)
+    ap.add_argument("--crop", type=int, nargs=2, default=[48, 64], help="the dense crop compared with the whole map")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
+    ap.add_argument("--skip", nargs="*", default=[], help="case-name prefixes to leave out (e.g. dense/ nchw)")
     ap.add_argument("--output", default=None, help="also write the results as JSON here")
     args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    H, W, B, N = args.height, args.width, args.batch_size, args.ensemble_size
+    h2, w2 = H // 2, W // 2
 
-    result = {"device": args.device, "batch_size": args.batch_size, "torch_threads": torch.get_num_threads()}
-    if args.dataset_root:
-        batches, per_item = dataset_batches(args.dataset_root, args.batch_size, 2)
-        result["data_seconds_per_item"] = per_item
-        result["data_seconds_per_batch"] = per_item * args.batch_size
-    else:
-        batches = [random_batch(args.batch_size, args.height, args.width, s) for s in range(2)]
-    result["map_shape"] = list(batches[0][OBS_HEIGHT].shape[-2:])
-    runs = {
-        "baseline_mv_N1_no_aug": {"critic": "mv", "ensemble_size": 1, "augmentation": False},
-        "mv_N3": {"critic": "mv", "ensemble_size": 3},
-        "qr_N3_K10": {"critic": "qr", "ensemble_size": 3, "num_quantiles": 10},
+    dense = dense_batch(B, H, W)
+    cases = {
+        "dense/full": make_step(dense, ensemble_size=N),
+        "dense/crop": make_step(dense, ensemble_size=N, dense_crop=list(args.crop)),
+        "dense/full/nchw": make_step(dense, channels_last=False, ensemble_size=N),
     }
-    for name, config in runs.items():
-        result[name] = time_training(batches, args.steps, args.warmup, args.device, **config)
-        print(name, json.dumps(result[name]), flush=True)
-    base = result["baseline_mv_N1_no_aug"]["seconds_per_step"]
-    result["ratio_vs_baseline"] = {k: result[k]["seconds_per_step"] / base for k in runs}
+    for (h, w) in ((h2, w2), (H, W)):
+        t = transition_batch(B, h, w)
+        learner = dict(ensemble_size=1, bootstrap="none")
+        cases[f"transition/{h}x{w}/full"] = make_step(t, local_transition_loss=False, **learner)
+        cases[f"transition/{h}x{w}/local"] = make_step(t, **learner)
+        cases[f"transition/{h}x{w}/full/nchw"] = make_step(t, channels_last=False, local_transition_loss=False, **learner)
+    features = None
+    if args.dataset_root:
+        data_cases, features = data_path_cases(args.dataset_root, B, H, W)
+        cases.update(data_cases)
+    cases = {k: v for k, v in cases.items() if not any(k.startswith(s) or s in k.split("/") for s in args.skip)}
+
+    result = {"map": [H, W], "batch_size": B, "ensemble_size": N, "crop": args.crop, "torch_threads": torch.get_num_threads(),
+              "repeats": args.repeats, "dataset_features": features, "cases": measure(cases, args.repeats)}
+    c = {k: v["cpu_s"] for k, v in result["cases"].items()}
+
+    def ratio(a, b):
+        return c[a] / c[b] if a in c and b in c else None
+
+    result["ratios_cpu"] = {
+        "dense crop / dense full": ratio("dense/crop", "dense/full"),
+        "dense full channels-last / nchw": ratio("dense/full", "dense/full/nchw"),
+        f"transition local / full at {H}x{W}": ratio(f"transition/{H}x{W}/local", f"transition/{H}x{W}/full"),
+        f"transition local / full at {h2}x{w2}": ratio(f"transition/{h2}x{w2}/local", f"transition/{h2}x{w2}/full"),
+        f"transition {H}x{W} / {h2}x{w2}, new (local)": ratio(f"transition/{H}x{W}/local", f"transition/{h2}x{w2}/local"),
+        f"transition {H}x{W} / {h2}x{w2}, old (full, nchw)":
+            ratio(f"transition/{H}x{W}/full/nchw", f"transition/{h2}x{w2}/full/nchw"),
+        f"transition full channels-last / nchw at {H}x{W}": ratio(f"transition/{H}x{W}/full", f"transition/{H}x{W}/full/nchw"),
+        "lerobot-train data path / dense crop step": ratio("data/lerobot_train", "dense/crop"),
+        "lerobot-train data path / dense full step": ratio("data/lerobot_train", "dense/full"),
+        f"learner data path / transition local step at {H}x{W}": ratio("data/learner", f"transition/{H}x{W}/local"),
+    }
+    result["ratios_cpu"] = {k: v for k, v in result["ratios_cpu"].items() if v is not None}
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps(result, indent=2))
+    for name, t in result["cases"].items():
+        print(f"{name:36s} cpu {t['cpu_s']:7.3f} s   wall {t['wall_s']:7.3f} s")
+    for name, r in result["ratios_cpu"].items():
+        print(f"{name:60s} {r:6.2f}")
     if args.output:
         with open(args.output, "w") as f:
             json.dump(result, f, indent=2)

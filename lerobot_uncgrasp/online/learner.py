@@ -76,7 +76,9 @@ class Learner:
             self.offline = load_offline_frames(offline_dataset.get("repo_id") or "local/offline", offline_dataset.get("root"))
         self.rng = np.random.default_rng([seed, agent, self.step])
         self.wait_s = 0.0
-        self.train_s = 0.0
+        self.train_s = 0.0  # data_s + model_s: everything after the replay handed out a batch
+        self.data_s = 0.0  # that batch to tensors on the device, through the preprocessor
+        self.model_s = 0.0  # forward, backward, clipping, optimizer step
         self.last_info: dict = {}
 
     def _transition_batch(self, batch: dict) -> dict:
@@ -87,15 +89,19 @@ class Learner:
         return {k: v[idx] for k, v in self.offline.items()}
 
     def train_step(self, batch: dict) -> dict:
+        t0 = time.perf_counter()
         self.policy.train()
         batch = self.preprocessor(batch)
         batch = {k: v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+        t1 = time.perf_counter()
+        self.data_s += t1 - t0
         loss, info = self.policy.forward(batch)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.grad_clip)
         self.optimizer.step()
+        self.model_s += time.perf_counter() - t1
         info = {k: float(v) for k, v in (info or {}).items() if isinstance(v, (int, float)) or (isinstance(v, torch.Tensor) and v.numel() == 1)}
         info["loss"] = float(loss.detach())
         return info
@@ -112,12 +118,14 @@ class Learner:
                 time.sleep(0.02)
                 self.wait_s += time.perf_counter() - t0
                 continue
-            batch = self._offline_batch() if use_offline else self._transition_batch(batch)
             t1 = time.perf_counter()
+            batch = self._offline_batch() if use_offline else self._transition_batch(batch)
+            self.data_s += time.perf_counter() - t1
             self.last_info = self.train_step(batch)
             self.train_s += time.perf_counter() - t1
             self.step += 1
-            self.last_info.update(step=self.step, wait_s=self.wait_s, train_s=self.train_s)
+            self.last_info.update(step=self.step, wait_s=self.wait_s, train_s=self.train_s, data_s=self.data_s,
+                                  model_s=self.model_s)
             if self.step % self.sync_every == 0 or self.step == target_steps:
                 self.params.push.remote(self.agent, self.step, cpu_state(self.policy.agent_state_dict(0)), self.last_info)
             if self.step % self.checkpoint_every == 0 or self.step == target_steps:
@@ -127,7 +135,8 @@ class Learner:
                     )
                 )
         self.replay.report_learner_step.remote(self.agent, self.step)
-        return {"agent": self.agent, "step": self.step, "wait_s": self.wait_s, "train_s": self.train_s, **self.last_info}
+        return {"agent": self.agent, "step": self.step, "wait_s": self.wait_s, "train_s": self.train_s,
+                "data_s": self.data_s, "model_s": self.model_s, **self.last_info}
 
     def get_step(self) -> int:
         return self.step

@@ -275,6 +275,8 @@ def run_online(cfg: OnlineConfig) -> dict:
             "actor_act_s": sum(r.get("act_s", 0.0) for r in results["actors"].values()),
             "learner_wait_s": sum(r.get("wait_s", 0.0) for r in results["learners"].values()),
             "learner_train_s": sum(r.get("train_s", 0.0) for r in results["learners"].values()),
+            "learner_data_s": sum(r.get("data_s", 0.0) for r in results["learners"].values()),  # of train_s
+            "learner_model_s": sum(r.get("model_s", 0.0) for r in results["learners"].values()),  # of train_s
             "restarts": restarts,
             "num_actors": cfg.num_actors,
             "ensemble_size": N,

@@ -61,8 +61,10 @@ def normals_from_height(
         dh_dcol, dh_drow = dh_dcol * (n_col > 0), dh_drow * (n_row > 0)
     dh_dx = dh_dcol / cell_size
     dh_dy = -dh_drow / cell_size
-    n = torch.cat([-dh_dx, -dh_dy, torch.ones_like(h)], dim=1)
-    n = n / n.norm(dim=1, keepdim=True)
+    # |(-dh_dx, -dh_dy, 1)| in closed form: a norm over the channel axis of a (B, 3, H, W) map is
+    # a slow strided reduction on CPU (5 % of a learner step at 96 x 128).
+    inv = torch.rsqrt(dh_dx.square() + dh_dy.square() + 1.0)
+    n = torch.cat([-dh_dx * inv, -dh_dy * inv, inv], dim=1)
     up = torch.zeros_like(n)
     up[:, 2] = 1.0
     return torch.where(mask > 0, n, up)

@@ -102,10 +102,12 @@ class EnsembleTrunk(nn.Module):
         # up[i] brings level i+1 to level i: project coarse (1x1), upsample, add projected skip (1x1).
         self.up_coarse = nn.ModuleList(EnsembleConv2d(E, b, a, 1) for a, b in zip(channels[:-1], channels[1:], strict=True))
         self.up_skip = nn.ModuleList(EnsembleConv2d(E, a, a, 1) for a in channels[:-1])
-        # The encoder's 3x3 convolutions run channels-last: oneDNN's kernels (the strided and grouped
-        # ones above all, forward and backward) are 1.3-2.5x faster in that layout on this CPU. The 1x1
-        # layers stay channels-first, where the batched matrix product is fastest (benchmarks/bench_train.py).
-        self.channels_last = True
+        # A one-member trunk (the online learners' agents) runs its encoder's 3x3 convolutions
+        # channels-last: oneDNN's strided convolution is 2.5x faster forward and backward in that layout
+        # on this CPU, and a learner step 0.94x (benchmarks/bench_train.py). Several members stay
+        # channels-first: there the layout changes for the 1x1 layers (channels-first, where the batched
+        # matrix product is fastest) cost more than the convolutions gain (the N = 3 dense step: 1.10x).
+        self.channels_last = members == 1
 
     @property
     def stride(self) -> int:

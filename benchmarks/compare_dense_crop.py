@@ -88,7 +88,7 @@ def main() -> None:
     torch.set_num_threads(1)
     train_frames, heldout = load(args.train_root), load(args.heldout_root)
     result = {"train_frames": len(train_frames[OBS_HEIGHT]), "heldout_frames": len(heldout[OBS_HEIGHT]),
-              "map": list(train_frames[OBS_HEIGHT].shape[-2:]), "steps": args.steps, "crop": args.crop}
+              "map": list(train_frames[OBS_HEIGHT].shape[-2:]), "steps": args.steps, "crop_size": args.crop}
     for name, crop in (("full", None), ("crop", list(args.crop))):
         if args.only and name != args.only:
             continue

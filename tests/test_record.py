@@ -188,3 +188,50 @@ def test_a_cell_fault_mid_bin_stops_recording_and_keeps_the_attempts_before_it(p
     _, frames = read_frames(tmp_path / "ds")
     assert len(frames) == 1 and bool(frames[0]["next.done"])  # the grasp before the fault, its bin closed
     assert not robot.is_connected
+
+
+def episode_seeds(root):
+    """(episode index, scene seed) of every recorded bin, read from the dataset files."""
+    import pyarrow.parquet as pq
+
+    from lerobot_uncgrasp.constants import SCENE_SEED
+
+    rows = set()
+    for f in sorted((root / "data").glob("*/*.parquet")):
+        t = pq.ParquetFile(f).read(columns=["episode_index", SCENE_SEED]).to_pydict()
+        rows |= {(int(e), int(s[0] if isinstance(s, list) else s)) for e, s in zip(t["episode_index"], t[SCENE_SEED], strict=True)}
+    return sorted(rows)
+
+
+def test_a_rerun_after_a_kill_mid_bin_records_only_the_missing_bins_with_new_seeds(policy_dir, cell, tmp_path):
+    from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter
+    from lerobot_uncgrasp.perception import TopDownMaps
+
+    root = tmp_path / "ds"
+    base = dict(robot=twin_config(cell, tmp_path, include_camera_frames=False), policy_path=str(policy_dir), repo_id="local/test", root=str(root),
+                attempts_per_bin=2, explore=False)
+    assert record_grasps(RecordGraspsConfig(num_bins=1, **base))["bins_total"] == 1
+    # What a SIGKILL in the second bin leaves: its first attempt journaled, nothing folded in.
+    writer = GraspEpisodeWriter(root, "local/test")
+    maps = TopDownMaps(color=np.zeros((H, W, 3), np.uint8), height=np.zeros((H, W), np.float32), mask=np.ones((H, W), bool))
+    writer.add_attempt(GraspAttempt(maps=maps, action=np.array([0.5, 0, 0, 0, 0], np.float32), success=False,
+                                    pixel=np.zeros(2, np.int64), scene_seed=6, policy_step=2))
+    stats = record_grasps(RecordGraspsConfig(num_bins=3, **base))  # --num_bins is the total
+    assert stats["bins"] == 1 and stats["bins_total"] == 3, stats  # the journaled bin closed, one new bin recorded
+    seeds = [s for _, s in episode_seeds(root)]
+    assert seeds == [5, 6, 7]  # no scene recorded twice: the new bin takes the seed after the last
+    _, frames = read_frames(root)
+    steps = [int(f["grasp.policy_step"]) for f in frames]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)  # the policy step goes on, never repeats
+    again = record_grasps(RecordGraspsConfig(num_bins=3, **base))
+    assert again["bins"] == 0 and again["attempts"] == 0 and again["bins_total"] == 3
+    assert [s for _, s in episode_seeds(root)] == [5, 6, 7]
+
+
+def test_a_refused_run_leaves_no_journal_folder(policy_dir, cell, tmp_path):
+    root = tmp_path / "ds"
+    robot = twin_config(cell, tmp_path)
+    robot.map_height, robot.map_width = 48, 64  # the policy's maps are 24 x 32
+    with pytest.raises(ValueError, match="policy's maps live on"):
+        record_grasps(RecordGraspsConfig(robot=robot, policy_path=str(policy_dir), repo_id="local/test", root=str(root)))
+    assert not root.exists() and not (tmp_path / "ds.journal").exists()

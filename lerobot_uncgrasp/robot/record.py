@@ -1,8 +1,8 @@
 """Drive the cell (real or twin) with a policy, write grasp episodes (`uncgrasp-record`: `scripts/uncgrasp_record.py`).
 
-    uncgrasp-record --robot.type=franka_suction_cell_sim --policy_path=outputs/train/x/checkpoints/last/pretrained_model \\
-        --repo_id=user/grasps --num_bins=2 --strategy=ucb --uncertainty=epistemic --ucb_schedule=cosine
-    uncgrasp-record --robot.type=franka_suction_cell --robot.robot_ip=172.16.0.2 --policy_path=user/uncgrasp-policy \\
+    uncgrasp-record --robot.type=franka_suction_cell_sim --policy.path=outputs/train/x/checkpoints/last/pretrained_model \\
+        --repo_id=user/grasps --num_bins=2 --policy.uncertainty=epistemic --policy.ucb_schedule=cosine
+    uncgrasp-record --robot.type=franka_suction_cell --robot.robot_ip=172.16.0.2 --policy.path=user/uncgrasp-policy \\
         --repo_id=user/real_grasps --operator_labels=true --push_to_hub=true --sync_every_min=10
 
 How the policy explores is its own config's (`--policy.exploration/uncertainty/ucb_ratio/ucb_schedule`,
@@ -122,7 +122,10 @@ def operator_label(auto_success: bool, keys: KeySource, what: str) -> tuple[bool
 
 
 def load_policy(policy_path: str, cfg: RecordGraspsConfig):
-    """(policy, preprocessor, postprocessor) from a local folder or a Hub repo id."""
+    """(policy, preprocessor, postprocessor) from a local folder or a Hub repo id, configured as
+    `cfg.policy` says (the checkpoint's config with the --policy.* flags on top) when it is given."""
+    import copy
+
     from lerobot_uncgrasp.hub.transfer import pull_checkpoint
     from lerobot_uncgrasp.online.policies import make_processors
     from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
@@ -169,13 +172,13 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
     explore = cfg.explore
     root = Path(cfg.root) if cfg.root else HF_LEROBOT_HOME / cfg.repo_id
     with_frames = bool(getattr(robot.config, "include_camera_frames", False))
-    writer = GraspEpisodeWriter(
-        root, cfg.repo_id, grid_shape=robot.grid.shape, camera_shape=robot.camera_shape if with_frames else None,
-        robot_type=robot.name,
-    )
     policy_grid = getattr(policy.config, "grid", None)
-    if policy_grid is not None and policy_grid != robot.grid:
-        raise ValueError(f"The policy's maps live on {policy_grid}, the robot's on {robot.grid}: set --robot.grid_height/grid_width (and the cell) to match")
+    if policy_grid is not None and policy_grid != robot.grid:  # checked before anything is written
+        raise ValueError(f"The policy's maps live on {policy_grid}, the robot's on {robot.grid}: set --robot.map_height/map_width (and the cell) to match")
+    writer = _open_writer(
+        GraspEpisodeWriter, root, cfg.repo_id, grid_shape=robot.grid.shape,
+        camera_shape=robot.camera_shape if with_frames else None, robot_type=robot.name,
+    )
     write_lock = threading.Lock()
     sync = None
     if cfg.sync_every_min > 0:
@@ -190,18 +193,38 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
         logger.warning("Resuming: %d journaled attempts of an unfinished bin are ended as their own bin", pending)
         with write_lock:
             writer.end_episode()
+    # --num_bins is the dataset's total: a rerun records only the bins still missing, with the scene
+    # seeds and the policy step (the cosine schedule) going on from where the last run stopped.
+    bins_before, step0 = writer.num_episodes, writer.num_frames
+    last_seed = _last_scene_seed(writer)
+    to_record = cfg.num_bins - bins_before
+    if bins_before:
+        logger.info("Resuming %s: %d of %d bins (%d attempts) already recorded, last scene seed %s; %d to go",
+                    root, bins_before, cfg.num_bins, step0, last_seed, max(0, to_record))
+    stats["bins_total"] = bins_before
+    if to_record <= 0:
+        logger.info("Nothing to record: %s already holds %d bins (--num_bins=%d is the total)", root, bins_before, cfg.num_bins)
+        if sync is not None:
+            stats["synced"] = sync.stop(final_push=True)
+        stats["root"] = str(root)
+        return stats
     stop = False
     robot.connect()
-    progress = tqdm(total=cfg.num_bins * cfg.attempts_per_bin, desc="grasps", unit="grasp")
+    if bins_before and last_seed >= 0 and hasattr(robot, "reset_bin"):
+        robot.reset_bin(last_seed + 1)  # the next bin, never one already recorded
+    progress = tqdm(total=to_record * cfg.attempts_per_bin, desc="grasps", unit="grasp")
     try:
-        for b in range(cfg.num_bins):
+        for k in range(to_record):
+            b = bins_before + k
             if stop:
                 break
-            if b > 0:
+            if k > 0:
                 if hasattr(robot, "reset_bin"):
                     robot.reset_bin()
                 elif keys("Refill the bin, then Enter (q to stop):") == "q":
                     break
+            if hasattr(policy, "reset"):
+                policy.reset()  # a new bin: the pixels refused in the last one may be fine here
             seed = getattr(robot, "scene_seed", None)
             seed = -1 if seed is None else int(seed)
             for i in range(cfg.attempts_per_bin):
@@ -210,12 +233,13 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     logger.info("Bin %d is clear", b)
                     break
                 if hasattr(policy, "set_online_step"):
-                    policy.set_online_step(stats["attempts"])
+                    policy.set_online_step(step0 + stats["attempts"])
                 with torch.no_grad():
                     action = policy.select_action(pre(observation_to_policy_batch(obs)), explore=explore)
                 sel = dict(policy.last_selection or {})
                 if bool(_scalar(sel.get("no_grasp"), 0.0)):
-                    logger.info("Bin %d: nothing graspable left", b)
+                    reason = (sel.get("reason") or [""])[0]
+                    logger.info("Bin %d: no grasp (%s)", b, reason or "nothing graspable left")
                     break
                 action = np.asarray(post(action), dtype=np.float32).reshape(-1)[:5]
                 error = False
@@ -224,6 +248,8 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                 except GraspRefused:
                     stats["refused"] += 1
                     error = True
+                    if hasattr(policy, "exclude_pixel") and sel.get("pixel") is not None:
+                        policy.exclude_pixel(sel["pixel"][0])  # a refusal moves nothing: never ask for it again
                 outcome = robot.last_outcome
                 error = error or outcome.error is not None
                 success = bool(outcome.success)
@@ -239,8 +265,8 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                 writer.add_attempt(GraspAttempt(
                     maps=observation_to_maps(obs), action=action, success=success, pixel=pixel,
                     q=_scalar(sel.get("q")), uncertainty=_scalar(sel.get("uncertainty")), ucb_ratio=_scalar(sel.get("delta"), 0.0),
-                    explore=explore, policy_step=stats["attempts"], error=error, objects_remaining=remaining, done=last,
-                    scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=cfg.strategy_name(),
+                    explore=explore, policy_step=step0 + stats["attempts"], error=error, objects_remaining=remaining, done=last,
+                    scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=policy.config.exploration_name(explore),
                 ))
                 stats["attempts"] += 1
                 stats["successes"] += int(success)
@@ -264,27 +290,44 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
             robot.disconnect()
         if sync is not None:
             stats["synced"] = sync.stop(final_push=True)
+    stats["bins_total"] = writer.num_episodes
+    stats["root"] = str(root)
+    logger.info("Recorded %s", stats)
     if cfg.push_to_hub and writer.num_episodes > 0:
         import tempfile
 
         from lerobot_uncgrasp.hub.transfer import push_dataset
 
+        # Bounded (hub.limits): a Hub that does not answer raises HubUnavailable naming it; the
+        # recorded bins stay on disk and `uncgrasp-hub push-dataset` can push them later.
         with tempfile.TemporaryDirectory() as tmp:
             stats["pushed"] = push_dataset(root, cfg.repo_id, Path(tmp) / "stage", api=hub_api, private=cfg.private)
-    stats["root"] = str(root)
-    logger.info("Recorded %s", stats)
     return stats
 
 
-def main(argv: list[str] | None = None) -> dict:
-    import draccus
-    from lerobot.utils.import_utils import register_third_party_plugins
+def _open_writer(writer_class, root: Path, repo_id: str, **kwargs):
+    """The episode writer of `root`; when opening it is refused (a dataset of another map size...),
+    the `<root>.journal/` folder it made for nothing is removed again."""
+    journal = root.parent / f"{root.name}.journal"
+    existed = journal.exists()
+    try:
+        return writer_class(root, repo_id, **kwargs)
+    except Exception:
+        if not existed and journal.is_dir() and not any(journal.iterdir()):
+            journal.rmdir()
+        raise
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    register_third_party_plugins()
-    cfg = draccus.parse(config_class=RecordGraspsConfig, args=argv)
-    return record_grasps(cfg)
 
+def _last_scene_seed(writer) -> int:
+    """The scene seed of the last recorded bin (-1: none, or a cell without seeds)."""
+    if writer.num_episodes == 0:
+        return -1
+    import pyarrow.parquet as pq
 
-if __name__ == "__main__":
-    main()
+    from lerobot_uncgrasp.constants import SCENE_SEED
+
+    seeds = []
+    for f in sorted((writer.root / "data").glob("*/*.parquet")):
+        column = pq.ParquetFile(f).read(columns=[SCENE_SEED]).column(SCENE_SEED).to_pylist()  # a flat "a.b" name
+        seeds.extend(int(v[0] if isinstance(v, list) else v) for v in column)
+    return max(seeds) if seeds else -1

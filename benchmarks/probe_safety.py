@@ -1,6 +1,6 @@
 """Probe: bad inputs and kills a robot cell must survive, each classified by what happened.
 
-    .venv/bin/python benchmarks/probe_safety.py [--out /tmp/probe] [--skip_kills]
+    .venv/bin/python benchmarks/probe_safety.py [--out /tmp/probe] [--skip_kills] [--only=policy,checkpoint,hub,config,kills]
 
 Not run in CI (minutes: every CLI case is a fresh process, the kill cases record on the twin).
 The inputs differ from the tests' (other layers poisoned, other heights, other bytes cut, other
@@ -391,17 +391,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--skip_kills", action="store_true")
+    ap.add_argument("--only", default="policy,checkpoint,hub,config,kills", help="comma-separated sections to run")
     args = ap.parse_args()
+    only = set(args.only.split(","))
     out = args.out or Path(tempfile.mkdtemp(prefix="uncgrasp-probe-"))
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     t0 = time.time()
-    policy_cases()
-    checkpoint_cases(out)
-    hub_cases(out)
-    config_cases(out)
-    if not args.skip_kills:
-        kill_cases(out)
+    sections = {"policy": lambda: policy_cases(), "checkpoint": lambda: checkpoint_cases(out), "hub": lambda: hub_cases(out),
+                "config": lambda: config_cases(out), "kills": lambda: None if args.skip_kills else kill_cases(out)}
+    for name, section in sections.items():
+        if name in only:
+            section()
     counts: dict[str, int] = {}
     for r in RESULTS:
         counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1

@@ -177,3 +177,34 @@ def test_sigkill_loses_nothing_acknowledged_and_duplicates_nothing(tmp_path):
     ds = GraspEpisodeWriter(root).open_dataset()
     # bins [0-2] [3-5] [6-9] (the rolled-back bin resumed with one more attempt) [10]
     assert ds.meta.total_episodes == len(ds.meta.episodes) == 4 and len(ds) == total
+
+
+def test_episodes_recorded_under_the_old_scene_seed_name_are_read_and_resumed(tmp_path, monkeypatch):
+    """Grasp episodes once stored the seed as `episode.scene_seed`; it is `scene.seed` now (as in the
+    pretraining datasets). An old dataset still reads back, and resuming it keeps its column."""
+    import lerobot_uncgrasp.datasets.episodes as episodes
+    from lerobot_uncgrasp.constants import SCENE_SEED
+
+    current = episodes.grasp_episode_features
+
+    def old_features(*args, **kwargs):
+        features = current(*args, **kwargs)
+        features[episodes.LEGACY_SCENE_SEED] = features.pop(SCENE_SEED)
+        return features
+
+    monkeypatch.setattr(episodes, "grasp_episode_features", old_features)
+    root = tmp_path / "old"
+    first = make_attempt(0)
+    first.scene_seed = 7
+    writer = GraspEpisodeWriter(root, grid_shape=(H, W))
+    writer.add_attempt(first)
+    writer.end_episode()
+    monkeypatch.undo()
+    resumed = GraspEpisodeWriter(root)
+    assert episodes.LEGACY_SCENE_SEED in resumed.features and SCENE_SEED not in resumed.features
+    second = make_attempt(1)
+    second.scene_seed = 8
+    resumed.add_attempt(second)
+    resumed.end_episode()
+    assert [a.scene_seed for a in load_grasp_attempts(root)] == [7, 8]
+    assert SCENE_SEED in grasp_episode_features((H, W))

@@ -34,9 +34,13 @@ PROBE = (
 
 def timed(stmt: str, tree: str | None = None) -> dict:
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
-    if tree:  # an exported older tree (git archive REV | tar -x -C DIR) shadows the editable install
+    if tree:  # an exported older tree (git archive REV | tar -x -C DIR) comes before the editable install
         env["PYTHONPATH"] = tree
-    out = subprocess.run([sys.executable, "-c", PROBE.format(stmt=stmt)], capture_output=True, text=True, env=env, check=True)
+    # From inside the tree, so that neither the working directory nor the editable install shadows it.
+    cwd = tree or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run(
+        [sys.executable, "-c", PROBE.format(stmt=stmt)], capture_output=True, text=True, env=env, cwd=cwd, check=True
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

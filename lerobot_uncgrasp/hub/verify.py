@@ -17,6 +17,10 @@ class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable or holds corrupt values; the message names the file."""
 
 
+class MissingLocalPath(FileNotFoundError, ValueError):
+    """A path meant as a local folder does not exist (a ValueError too: a refused input for the CLIs)."""
+
+
 # A Hub repo id is "name" or "owner/name" (letters, digits, "-", "_", "."); anything else is a path.
 _REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*(/[A-Za-z0-9][A-Za-z0-9._-]*)?$")
 
@@ -36,7 +40,7 @@ def check_local_path(name: str | Path, what: str = "--policy.path") -> None:
     p = Path(str(name)).expanduser()
     if not p.exists() and looks_like_local_path(name):
         parent = next((a for a in p.absolute().parents if a.exists()), None)
-        raise FileNotFoundError(
+        raise MissingLocalPath(
             f"{what}={name}: no such folder (it is not a Hub repo id either); the nearest existing folder is {parent}"
         )
 

@@ -60,10 +60,9 @@ def parsed(config_class, args: list[str]):
 def forget_config_file_paths() -> None:
     """LeRobot's parser keeps a config file's `policy.path` in module state for `get_path_arg`; one
     process parses once, this test process many times: a later parse must not see this one's path."""
-    from lerobot.configs import parser
+    from lerobot_uncgrasp.datasets.lerobot_adapter import reset_lerobot_parser_state
 
-    parser._config_path_args.clear()
-    parser._config_yaml_overrides.clear()
+    reset_lerobot_parser_state()
 
 
 @pytest.fixture(scope="module")

@@ -53,3 +53,15 @@ def test_one_frame_and_many_frame_episodes_store_the_same_stats_layout(tmp_path)
     assert ds.meta.stats["observation.height"]["mean"].shape == (1, 1, 1)
     assert int(ds.meta.stats["observation.height"]["count"][0]) == 4
     assert ds.meta.stats["observation.state"]["mean"].shape == (2,)
+
+
+def test_lerobot_parser_still_keeps_config_file_paths_in_module_state():
+    """If this fails, LeRobot's parser state moved: update or drop reset_lerobot_parser_state."""
+    from lerobot.configs import parser
+
+    from lerobot_uncgrasp.datasets.lerobot_adapter import reset_lerobot_parser_state
+
+    parser._config_path_args["policy"] = "/somewhere"
+    assert parser.get_path_arg("policy", args=[]) == "/somewhere"  # a stale path leaks into the next parse
+    reset_lerobot_parser_state()
+    assert parser.get_path_arg("policy", args=[]) is None

@@ -1,5 +1,6 @@
 """uncgrasp uses LeRobot only through public names: no `from lerobot... import _x`, no `lerobot_module._x`,
-and no assignment into a LeRobot module, outside the one adapter module (datasets/lerobot_adapter.py)."""
+and no assignment into a LeRobot module, outside the one adapter module (datasets/lerobot_adapter.py) and
+the test that pins what it works around."""
 
 import ast
 from pathlib import Path
@@ -8,6 +9,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ADAPTER = ROOT / "lerobot_uncgrasp" / "datasets" / "lerobot_adapter.py"
+# The adapter, the test that pins the LeRobot behaviour it works around, and this file's own examples.
+ALLOWED = {ADAPTER, ROOT / "tests" / "test_lerobot_adapter.py", Path(__file__).resolve()}
 
 
 def private_lerobot_uses(source: str) -> list[str]:
@@ -44,11 +47,11 @@ def test_the_checker_sees_private_names_and_patches():
     assert private_lerobot_uses("from lerobot.datasets.lerobot_dataset import LeRobotDataset\nLeRobotDataset.create\n") == []
 
 
-@pytest.mark.parametrize("folder", ["lerobot_uncgrasp", "lerobot_policy_uncgrasp", "benchmarks"])
+@pytest.mark.parametrize("folder", ["lerobot_uncgrasp", "lerobot_policy_uncgrasp", "benchmarks", "tests", "docs"])
 def test_no_private_lerobot_name_outside_the_adapter(folder):
     offenders = {}
     for path in sorted((ROOT / folder).rglob("*.py")):
-        if path == ADAPTER:
+        if path in ALLOWED:
             continue
         found = private_lerobot_uses(path.read_text())
         if found:

@@ -1,4 +1,5 @@
-"""The one place where uncgrasp works around LeRobot because it has no public way (lerobot 0.7.1).
+"""The one place where uncgrasp works around LeRobot because it has no public way (lerobot 0.7.1):
+the statistics of N-d map features (below), and `reset_lerobot_parser_state` (its docstring).
 
 LeRobot's `compute_episode_stats` gives an N-d float feature, such as our (C, H, W) maps,
 per-element statistics whose layout depends on the episode's length: (C, H, W) for a one-frame
@@ -60,3 +61,17 @@ def per_channel_map_stats(dataset, episode_frames: Callable[[], list[dict]]) -> 
         yield
     finally:
         del meta.save_episode  # back to the class's method
+
+
+def reset_lerobot_parser_state() -> None:
+    """Forget the config-file state LeRobot's `parser.wrap` keeps in module globals.
+
+    LeRobot (0.7.1) stores a `--config_path` file's `<field>.path` and its other values in module-level
+    dicts that `get_path_arg` / `get_yaml_overrides` read, and clears them only when a new config file
+    is parsed, so a second command parsed in the same process can see the first one's `policy.path`.
+    A command line parses once per process; a process that parses several (the CLI tests) calls this
+    before each parse. There is no public reset."""
+    from lerobot.configs import parser
+
+    parser._config_path_args.clear()
+    parser._config_yaml_overrides.clear()

@@ -98,7 +98,7 @@ def real_robot(tmp_path, monkeypatch):
     from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig
     from lerobot_uncgrasp.robot.franka_suction_cell import FrankaSuctionCell
 
-    robot = FrankaSuctionCell(FrankaSuctionCellConfig(cell=str(cell), grid_height=24, grid_width=32, calibration_dir=tmp_path / "c"))
+    robot = FrankaSuctionCell(FrankaSuctionCellConfig(cell=str(cell), map_height=24, map_width=32, calibration_dir=tmp_path / "c"))
     robot.connect()
     robot.stand_in_arm = panda_py.arms[-1]
     yield robot

@@ -88,14 +88,14 @@ class UncGraspEvalConfig:
             raise ValueError(f"repeats must be at least 1, got {self.repeats}")
         if self.output_dir is None:
             raise ValueError("Give --output_dir")
-
-
         if self.policy is not None and (self.policy.map_height, self.policy.map_width) != (self.env.map_height, self.env.map_width):
             raise ValueError(
                 f"The env serves {self.env.map_height}x{self.env.map_width} maps, the policy reads "
                 f"{self.policy.map_height}x{self.policy.map_width}: give --env.map_height={self.policy.map_height} "
                 f"--env.map_width={self.policy.map_width}"
             )
+
+
 # -- the graspers: what turns the current maps into a grasp ------------------------------------------
 
 

@@ -191,7 +191,6 @@ class FrankaSuctionCell(SuctionCellRobot):
         self._require_connected()
         return self.camera.read()
 
-
     def disconnect(self) -> None:
         errors = []
         if self.pump is not None:

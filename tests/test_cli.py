@@ -67,15 +67,11 @@ def forget_config_file_paths() -> None:
 
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
-    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+    from checkpoints import save_untrained_checkpoint
 
-    d = tmp_path_factory.mktemp("ckpt") / "pretrained_model"
-    policy = UncGraspPolicy(UncGraspConfig(**TINY_POLICY))
-    pre, post = make_uncgrasp_pre_post_processors(policy.config)
-    policy.save_pretrained(d)
-    pre.save_pretrained(d)
-    post.save_pretrained(d)
-    return d
+    from lerobot_uncgrasp.policy import UncGraspConfig
+
+    return save_untrained_checkpoint(UncGraspConfig(**TINY_POLICY), tmp_path_factory.mktemp("ckpt") / "pretrained_model")
 
 
 def test_every_console_script_is_a_scripts_main():

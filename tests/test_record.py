@@ -22,15 +22,11 @@ SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16]
 
 @pytest.fixture(scope="module")
 def policy_dir(tmp_path_factory):
-    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
+    from checkpoints import save_untrained_checkpoint
 
-    d = tmp_path_factory.mktemp("ckpt") / "pretrained_model"
-    policy = UncGraspPolicy(UncGraspConfig(**SMALL))
-    pre, post = make_uncgrasp_pre_post_processors(policy.config)
-    policy.save_pretrained(d)
-    pre.save_pretrained(d)
-    post.save_pretrained(d)
-    return d
+    from lerobot_uncgrasp.policy import UncGraspConfig
+
+    return save_untrained_checkpoint(UncGraspConfig(**SMALL), tmp_path_factory.mktemp("ckpt") / "pretrained_model")
 
 
 @pytest.fixture

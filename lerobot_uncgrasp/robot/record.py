@@ -77,6 +77,14 @@ class RecordGraspsConfig:
     sync_every_min: float = 0.0
     private: bool = False
     device: str = "cpu"
+    # Live view in Rerun (`lerobot_uncgrasp.viz.live_view`): per attempt the maps, the reward and
+    # uncertainty maps, the chosen grasp and the success rate. `display_path=<x>.rrd` saves a recording,
+    # `display_ip` + `display_port` stream to a viewer there; neither: a spawned viewer, or where there
+    # is no screen a recording saved as `<root>.live.rrd` beside the dataset (outside it: never pushed).
+    display_data: bool = False
+    display_path: str | None = None
+    display_ip: str | None = None
+    display_port: int | None = None
 
     def __post_init__(self):
         path = parser.get_path_arg("policy")
@@ -88,6 +96,10 @@ class RecordGraspsConfig:
             self.policy = policy_config_from_path(str(pull_checkpoint(path)))
         if self.num_bins < 1 or self.attempts_per_bin < 1:
             raise ValueError("num_bins and attempts_per_bin must be at least 1")
+        if self.display_data:
+            from lerobot_uncgrasp.viz.live_view import check_display_args
+
+            check_display_args(self.display_path, self.display_ip, self.display_port)
 
     @classmethod
     def __get_path_fields__(cls) -> list[str]:
@@ -209,6 +221,12 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
         stats["root"] = str(root)
         return stats
     stop = False
+    live = None
+    if cfg.display_data:  # imported only here: without it a run never imports Rerun
+        from lerobot_uncgrasp.viz.live_view import LiveView, live_view_target
+
+        live = LiveView(live_view_target(cfg.display_path, cfg.display_ip, cfg.display_port,
+                                         default_path=root.parent / f"{root.name}.live.rrd"))
     robot.connect()
     if bins_before and last_seed >= 0 and hasattr(robot, "reset_bin"):
         robot.reset_bin(last_seed + 1)  # the next bin, never one already recorded
@@ -234,14 +252,17 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     break
                 if hasattr(policy, "set_online_step"):
                     policy.set_online_step(step0 + stats["attempts"])
+                batch = pre(observation_to_policy_batch(obs))
                 with torch.no_grad():
-                    action = policy.select_action(pre(observation_to_policy_batch(obs)), explore=explore)
+                    action = policy.select_action(batch, explore=explore)
                 sel = dict(policy.last_selection or {})
                 if bool(_scalar(sel.get("no_grasp"), 0.0)):
                     reason = (sel.get("reason") or [""])[0]
                     logger.info("Bin %d: no grasp (%s)", b, reason or "nothing graspable left")
                     break
                 action = np.asarray(post(action), dtype=np.float32).reshape(-1)[:5]
+                if live is not None:
+                    live.log_decision(policy, batch, sel, action, step=step0 + stats["attempts"])
                 error = False
                 try:
                     robot.send_action(action)
@@ -258,6 +279,8 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     stats["overridden"] += int(label != success)
                     success = label
                 remaining = int(robot.objects_remaining) if hasattr(robot, "objects_remaining") else -1
+                if live is not None:
+                    live.log_outcome(success, error=error, note=f"bin {b}" + (f", {remaining} left" if remaining >= 0 else ""))
                 last = stop or remaining == 0 or i == cfg.attempts_per_bin - 1
                 pixel = sel.get("pixel")
                 pixel = np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64) if pixel is not None else np.zeros(2, np.int64)
@@ -281,6 +304,10 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                 write_cell_metadata(root, robot)
     finally:
         progress.close()
+        if live is not None:
+            saved = live.close()
+            if saved is not None:
+                stats["live_view"] = str(saved)
         with write_lock:
             if writer.pending_attempts:
                 writer.end_episode()

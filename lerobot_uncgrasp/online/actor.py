@@ -70,6 +70,7 @@ class GraspActor:
         scene_seed: int = 10_000,
         torch_threads: int = 1,
         policy_step: int = 0,
+        live_view=None,
     ):
         torch.set_num_threads(torch_threads)
         self.actor_id, self.replay, self.params = actor_id, replay, params
@@ -83,6 +84,14 @@ class GraspActor:
         self.wait_s = 0.0
         self.act_s = 0.0
         self.errors = 0
+        # The live view is logged here, in the actor: the maps, the policy's reward and uncertainty maps
+        # on them and the chosen grasp exist only in this process (the driver sees replay counts), and
+        # the outcome comes back here before the next decision. `live_view` is a viz.live_view.LiveViewTarget.
+        self.live_view = None
+        if live_view is not None:
+            from lerobot_uncgrasp.viz.live_view import LiveView
+
+            self.live_view = LiveView(live_view)
 
     def _pull_weights(self) -> None:
         import ray
@@ -95,7 +104,7 @@ class GraspActor:
             self.policy.load_agent_state_dict(agent, state)
         self.policy_step = min(steps.values()) if len(steps) == self.policy.config.ensemble_size else self.policy_step
 
-    def _decide(self, maps) -> tuple[np.ndarray | None, dict]:
+    def _decide(self, maps, seq: int = 0) -> tuple[np.ndarray | None, dict]:
         if hasattr(self.policy, "set_online_step"):
             self.policy.set_online_step(self.policy_step)
         batch = self.preprocessor(maps.to_policy_batch())
@@ -104,8 +113,10 @@ class GraspActor:
         sel = dict(getattr(self.policy, "last_selection", {}) or {})
         if bool(_scalar(sel.get("no_grasp"), 0.0)):
             return None, sel
-        action = self.postprocessor(action)
-        return np.asarray(action, dtype=np.float32).reshape(-1)[:5], sel
+        action = np.asarray(self.postprocessor(action), dtype=np.float32).reshape(-1)[:5]
+        if self.live_view is not None:
+            self.live_view.log_decision(self.policy, batch, sel, action, step=seq, policy_step=self.policy_step)
+        return action, sel
 
     def run(self) -> dict:
         """Act until the replay says the run is over; returns timing and counts."""
@@ -131,7 +142,7 @@ class GraspActor:
             t1 = time.perf_counter()
             self._pull_weights()
             maps = self.env.unwrapped.last_maps
-            action, sel = self._decide(maps)
+            action, sel = self._decide(maps, seq)
             if action is None:  # nothing graspable seen: a new bin
                 logger.warning("Actor %d: no grasp (%s); a new bin", self.actor_id, (sel.get("reason") or ["nothing graspable"])[0])
                 bins = ray.get(self.replay.end_bin.remote(self.actor_id, bins))
@@ -145,6 +156,8 @@ class GraspActor:
             if info.get("refused") and sel.get("pixel") is not None:
                 self.policy.exclude_pixel(sel["pixel"][0])  # a refusal moves nothing: never ask for it again this bin
             self.errors += int(error)
+            if self.live_view is not None:
+                self.live_view.log_outcome(success, error=error, note=f"actor {self.actor_id}, scene {scene}")
             pixel = sel.get("pixel")
             pixel = (0, 0) if pixel is None else np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64)
             attempt = GraspAttempt(
@@ -173,7 +186,11 @@ class GraspActor:
                 self.policy.reset()  # a new bin: forget the pixels refused in the last
             self.act_s += time.perf_counter() - t1
         ray.get(self.replay.end_bin.remote(self.actor_id, bins))
-        return {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}
+        result = {"actor": self.actor_id, "grasps": grasps, "wait_s": self.wait_s, "act_s": self.act_s, "errors": self.errors}
+        if self.live_view is not None:
+            saved = self.live_view.close()
+            result["live_view"] = str(saved) if saved is not None else None
+        return result
 
 
 def make_grasp_actor(num_cpus: float = 0.5, name: str | None = None, resources: dict | None = None, **kwargs):

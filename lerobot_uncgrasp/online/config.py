@@ -79,6 +79,14 @@ class OnlineConfig:
     log_every_s: float = 2.0
     tensorboard: bool = False  # needs the `tensorboard` package
     progress: bool = True
+    # Live view in Rerun (`lerobot_uncgrasp.viz.live_view`), logged by each actor: per grasp the maps, the
+    # reward and uncertainty maps, the chosen grasp and the success rate. `display_path=<x>.rrd` saves a
+    # recording (one file per actor when there are several), `display_ip` + `display_port` stream to a
+    # viewer there; neither: a spawned viewer, or where there is no screen `<output_dir>/live.rrd`.
+    display_data: bool = False
+    display_path: str | None = None
+    display_ip: str | None = None
+    display_port: int | None = None
 
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
@@ -124,6 +132,10 @@ class OnlineConfig:
             raise ValueError(f"offline_fraction must be in [0, 1), got {self.offline_fraction}")
         if self.offline_fraction > 0 and not (self.offline_dataset_repo_id or self.offline_dataset_root):
             raise ValueError("offline_fraction > 0 needs offline_dataset_repo_id or offline_dataset_root")
+        if self.display_data:
+            from lerobot_uncgrasp.viz.live_view import check_display_args
+
+            check_display_args(self.display_path, self.display_ip, self.display_port)
         if self.learn and self.policy.ucb_schedule == "cosine" and self.policy.ucb_schedule_steps != self.online_steps:
             logger.warning(
                 "delta decays over policy.ucb_schedule_steps=%d learner steps, the run has online_steps=%d; "

@@ -175,6 +175,11 @@ def run_online(cfg: OnlineConfig) -> dict:
                     seed=cfg.seed,
                 )
                 learner_runs[learners[j].run.remote(cfg.online_steps)] = j
+        live_view = None
+        if cfg.display_data:  # one target (recording id, viewer or file) for the run; each actor logs its own grasps
+            from lerobot_uncgrasp.viz.live_view import live_view_target
+
+            live_view = live_view_target(cfg.display_path, cfg.display_ip, cfg.display_port, default_path=out / "live.rrd")
         actors, actor_runs = {}, {}
         for k in range(cfg.num_actors):
             actors[k] = make_grasp_actor(
@@ -191,6 +196,7 @@ def run_online(cfg: OnlineConfig) -> dict:
                 scene_seed=cfg.scene_seed,
                 torch_threads=cfg.torch_threads,
                 policy_step=start_step,
+                live_view=live_view.for_actor(k, cfg.num_actors) if live_view is not None else None,
             )
             actor_runs[actors[k].run.remote()] = k
 
@@ -281,6 +287,8 @@ def run_online(cfg: OnlineConfig) -> dict:
             "num_actors": cfg.num_actors,
             "ensemble_size": N,
         }
+        if cfg.display_data:  # the actors' .rrd files (none when they streamed to a viewer)
+            summary["live_view"] = sorted(r["live_view"] for r in results["actors"].values() if r.get("live_view"))
         (out / "online_summary.json").write_text(json.dumps(summary, indent=2))
         logger.info("Online run done: %s", summary)
         return summary

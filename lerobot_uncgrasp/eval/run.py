@@ -11,7 +11,9 @@ Every method faces the same arrangements (a scene is its seed); an episode is `e
 (25) grasps or a clear bin; policies act greedily. Writes metrics.json (grasp_success_rate,
 clearing_rate, mean/std/95 % CI over scenes x repeats, the counts, `per_class` success and removal
 per object class, the oracle's `calibration`), episodes.csv, PNG plots (per_class.png) and, for
-learned policies, the reward and normalised uncertainty maps of the first `map_scenes` scenes.
+learned policies, the reward and normalised uncertainty maps of the first `map_scenes` scenes, and
+`diagnostics` (per grasp in diagnostics.csv: the scheduled UCB bonus against the Q gap, whether UCB
+would change the greedy choice, the agents' spread at the chosen pixel, refusals).
 """
 
 
@@ -103,21 +105,32 @@ class PolicyGrasper:
     """A learned uncgrasp checkpoint, acting greedily."""
 
     def __init__(self, path: str | Path, device: str = "cpu"):
+        from lerobot_uncgrasp.hub.transfer import resolve_pretrained
         from lerobot_uncgrasp.online.policies import make_processors
         from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
 
-        self.path = Path(path)
-        self.policy = UncGraspPolicy.from_pretrained(str(path)).to(device).eval()
-        self.preprocessor, self.postprocessor = make_processors(self.policy.config, path)
+        self.path = resolve_pretrained(path)  # a Hub repo id: its download, or the shipped copy when offline
+        self.policy = UncGraspPolicy.from_pretrained(str(self.path)).to(device).eval()
+        self.preprocessor, self.postprocessor = make_processors(self.policy.config, self.path)
         self.map_shape = (self.policy.config.map_height, self.policy.config.map_width)
+        self.diagnostics: list[dict[str, float]] = []  # one row per grasp sent (`selection_diagnostics`)
 
     def act(self, env) -> np.ndarray | None:
+        from lerobot_uncgrasp.policy.uncertainty import diagnostics_row
+
         batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
         with torch.no_grad():
             action = self.policy.select_action(batch, explore=False)
         if bool(self.policy.last_selection["no_grasp"][0]):
             return None
+        self.diagnostics.append(diagnostics_row(self.policy.last_selection.get("diagnostics")))
         return np.asarray(self.postprocessor(action), dtype=np.float32).reshape(-1)[:5]
+
+    def outcome(self, scene_seed: int, info: dict) -> None:
+        """The env's answer to the last grasp, beside that grasp's diagnostics."""
+        if self.diagnostics:
+            self.diagnostics[-1].update(scene_seed=int(scene_seed), refused=float(bool(info.get("refused", False))),
+                                        success=float(bool(info.get("grasp_success", False))))
 
     def new_episode(self) -> None:
         self.policy.reset()
@@ -261,6 +274,8 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                 ep.refused += int(bool(info.get("refused", False)))
                 if info.get("refused") and hasattr(grasper, "refused"):
                     grasper.refused()
+                if hasattr(grasper, "outcome"):
+                    grasper.outcome(seed, info)
                 ep.objects_remaining = int(info["objects_remaining"])
                 ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
                 ep.attempt_classes.append(str(info.get("object_class", "")))
@@ -295,6 +310,12 @@ def evaluate(policy_path: str, env_cfg: EnvConfig, scene_seeds: list[int], outpu
         "repeats": repeats,
         **aggregate(episodes),
     }
+    if hasattr(grasper, "diagnostics"):  # a learned policy: the UCB bonus against the Q gap, the agents' spread
+        from lerobot_uncgrasp.policy.uncertainty import summarize_diagnostics
+
+        rows = [{k: v for k, v in r.items() if k not in ("scene_seed", "success")} for r in grasper.diagnostics]
+        metrics["diagnostics"] = summarize_diagnostics(rows)
+        write_rows_csv(output_dir / "diagnostics.csv", grasper.diagnostics)
     (output_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     write_episodes_csv(output_dir / "episodes.csv", episodes, {"method": label})
     plot_episode_outcomes(output_dir / "episodes.png", [e.outcomes for e in episodes], title=label)
@@ -323,7 +344,8 @@ def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds
     for step, path in paths:
         m = evaluate(path, env_cfg, scene_seeds, Path(output_dir) / f"step_{step:06d}", repeats, map_scenes,
                      label=f"{method} step {step}", device=device, progress=progress)
-        rows.append({"step": step, **{k: v for k, v in m.items() if k not in ("per_episode", "per_class", "calibration")}})
+        rows.append({"step": step, **{k: v for k, v in m.items() if k not in ("per_episode", "per_class", "calibration", "diagnostics")},
+                     **{f"diag_{k}": v for k, v in m.get("diagnostics", {}).items()}})
     write_rows_csv(Path(output_dir) / "curve.csv", rows)
     plot_curves(Path(output_dir) / "curve.png", {method: rows})
     return rows

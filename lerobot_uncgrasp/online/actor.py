@@ -16,6 +16,7 @@ import torch
 
 from lerobot_uncgrasp.datasets.episodes import GraspAttempt
 from lerobot_uncgrasp.online.policies import build_ensemble, make_processors
+from lerobot_uncgrasp.policy.uncertainty import diagnostics_row
 
 logger = logging.getLogger(__name__)
 
@@ -176,7 +177,9 @@ class GraspActor:
                 scene_seed=scene,
                 task=f"pick the objects out of the bin ({self.strategy})",
             )
-            ray.get(self.replay.add.remote(self.actor_id, seq, attempt))
+            diagnostics = {**diagnostics_row(sel.get("diagnostics")), "refused": float(bool(info.get("refused", False))),
+                           "explore": float(self.explore)}
+            ray.get(self.replay.add.remote(self.actor_id, seq, attempt, diagnostics))
             seq += 1
             grasps += 1
             if terminated or truncated:

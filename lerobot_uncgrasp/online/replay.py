@@ -11,6 +11,7 @@ most `max_lead_grasps` ahead of what the slowest learner has consumed.
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections import deque
@@ -20,6 +21,9 @@ import numpy as np
 
 from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_COLOR, OBS_HEIGHT, OBS_MASK, REWARD
 from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter, read_attempts
+from lerobot_uncgrasp.policy.uncertainty import summarize_diagnostics
+
+RECENT = 50  # attempts behind the "recent" success rate and diagnostics
 
 logger = logging.getLogger(__name__)
 
@@ -74,14 +78,16 @@ class Replay:
         self._color, self._height, self._mask = [], [], []
         self._action, self._pixel, self._reward = [], [], []
         self._weights = np.zeros((num_agents, 0))
-        self._recent = deque(maxlen=50)
+        self._recent = deque(maxlen=RECENT)
         self._errors = 0
+        self._diagnostics: list[dict[str, float]] = []  # per attempt, in arrival order (`diagnostics_path`)
         self.writers: dict[int, GraspEpisodeWriter] = {}
         for k in range(num_actors):
             path = self.root / f"actor_{k:02d}"
             self.writers[k] = GraspEpisodeWriter(path, repo_id=f"{repo_id_prefix}_{k:02d}", grid_shape=self.grid_shape)
             for attempt in read_attempts(self.writers[k]):
                 self._append(attempt)
+            self._diagnostics += self._read_diagnostics(k)
         if self.size:
             logger.info("Replay restored %d attempts from %s", self.size, self.root)
 
@@ -102,8 +108,10 @@ class Replay:
                       for j in range(self.num_agents)])
         self._weights = np.concatenate([self._weights, w[:, None]], axis=1)
 
-    def add(self, actor_id: int, seq: int, attempt: GraspAttempt) -> int:
-        """Record the actor's attempt number `seq` durably; returns the grasps in the replay.
+    def add(self, actor_id: int, seq: int, attempt: GraspAttempt, diagnostics: dict[str, float] | None = None) -> int:
+        """Record the actor's attempt number `seq` durably, with its decision's `diagnostics` (a row of
+        `selection_diagnostics` plus `refused`) appended to `diagnostics_path(actor_id)`; returns the
+        grasps in the replay.
 
         Idempotent in `seq`, so Ray may retry it after a replay restart without duplicating."""
         writer = self.writers[actor_id]
@@ -113,8 +121,34 @@ class Replay:
             raise ValueError(f"Actor {actor_id} sent attempt {seq}, the replay expected {writer.num_attempts}")
         writer.add_attempt(attempt)
         self._append(attempt)
+        if diagnostics is not None:
+            row = {k: float(v) for k, v in diagnostics.items()}
+            with open(self.diagnostics_path(actor_id), "a") as f:
+                f.write(json.dumps({"seq": int(seq), **row}) + "\n")
+            self._diagnostics.append(row)
         self._granted.discard(actor_id)
         return self.size
+
+    def diagnostics_path(self, actor_id: int) -> Path:
+        """One JSON line per attempt of actor `actor_id`: its `seq` and decision diagnostics."""
+        return self.root / f"diagnostics_actor_{actor_id:02d}.jsonl"
+
+    def _read_diagnostics(self, actor_id: int) -> list[dict[str, float]]:
+        """The rows of attempts the replay holds (a line written for an attempt that a crash lost is
+        dropped; a torn last line too)."""
+        path = self.diagnostics_path(actor_id)
+        if not path.exists():
+            return []
+        rows: dict[int, dict[str, float]] = {}
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            seq = int(row.pop("seq", -1))
+            if 0 <= seq < self.writers[actor_id].num_attempts:
+                rows[seq] = row
+        return [rows[s] for s in sorted(rows)]
 
     def num_attempts(self, actor_id: int) -> int:
         return self.writers[actor_id].num_attempts
@@ -198,6 +232,8 @@ class Replay:
             "learner_steps": dict(self.learner_steps),
             "bins": sum(w.num_episodes for w in self.writers.values()),
             "time": time.time(),
+            "diagnostics": summarize_diagnostics(self._diagnostics),
+            "diagnostics_recent": summarize_diagnostics(self._diagnostics[-RECENT:]),
         }
 
     def close(self) -> None:
@@ -205,8 +241,18 @@ class Replay:
             self.writers[k].end_episode()
 
 
-def make_replay_actor(**kwargs):
-    """The Replay as a restartable Ray actor (it reloads from disk when restarted)."""
+def make_replay_actor(node_id: str | None = None, **kwargs):
+    """The Replay as a restartable Ray actor (it reloads from disk when restarted), on node `node_id`
+    when given: the driver's, since `root` is a path on the driver's disk (on another node of a
+    cluster it would write the datasets where the driver, its checkpoints and a rerun never look)."""
     import ray
 
-    return ray.remote(max_restarts=-1, max_task_retries=-1, num_cpus=0)(Replay).remote(**kwargs)
+    options = {"scheduling_strategy": on_node(node_id)} if node_id else {}
+    return ray.remote(max_restarts=-1, max_task_retries=-1, num_cpus=0)(Replay).options(**options).remote(**kwargs)
+
+
+def on_node(node_id: str):
+    """Ray's scheduling strategy that keeps an actor (and its restarts) on node `node_id`."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    return NodeAffinitySchedulingStrategy(node_id=node_id, soft=False)

@@ -131,7 +131,11 @@ def run_online(cfg: OnlineConfig) -> dict:
         ensemble = build_ensemble(policy_cfg, init_path)  # the driver's copy, for checkpoints
         preprocessor, postprocessor = make_processors(ensemble.config, init_path)
         grid_shape = (policy_cfg.map_height, policy_cfg.map_width)
+        # The replay writes under output_dir and the buffer holds what the checkpoints are made of:
+        # both live on the driver's node, so losing another node of a cluster never loses them.
+        driver_node = ray.get_runtime_context().get_node_id()
         replay = make_replay_actor(
+            node_id=driver_node,
             root=str(out / "replay"),
             grid_shape=grid_shape,
             num_actors=cfg.num_actors,
@@ -143,7 +147,7 @@ def run_online(cfg: OnlineConfig) -> dict:
             bootstrap_prob=policy_cfg.bootstrap_prob,
             seed=cfg.seed,
         )
-        params = make_parameter_buffer_actor(N)
+        params = make_parameter_buffer_actor(N, node_id=driver_node)
         grasps_at_start = ray.get(replay.stats.remote())["grasps"]
         for j in range(N):  # the replay paces actors by the learners' steps: tell it where they start
             replay.report_learner_step.remote(j, start_step)
@@ -256,7 +260,8 @@ def run_online(cfg: OnlineConfig) -> dict:
             losses = [i.get("loss") for i in pstatus["infos"].values() if "loss" in i]
             if losses:
                 values["loss"] = sum(losses) / len(losses)
-            log.log(slowest, {**values, "time": time.time() - t_start})
+            recent = {f"diag_{k}": v for k, v in stats["diagnostics_recent"].items()}  # the last 50 decisions
+            log.log(slowest, {**values, **recent, "time": time.time() - t_start})
             bar.n = slowest if cfg.learn else stats["grasps"]
             bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in values.items()}, refresh=True)
         bar.close()
@@ -284,6 +289,7 @@ def run_online(cfg: OnlineConfig) -> dict:
             "learner_data_s": sum(r.get("data_s", 0.0) for r in results["learners"].values()),  # of train_s
             "learner_model_s": sum(r.get("model_s", 0.0) for r in results["learners"].values()),  # of train_s
             "restarts": restarts,
+            "diagnostics": stats["diagnostics"],  # every decision of the run (replay/diagnostics_actor_*.jsonl)
             "num_actors": cfg.num_actors,
             "ensemble_size": N,
         }

@@ -13,7 +13,7 @@ from lerobot.optim import AdamConfig
 
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
-from lerobot_uncgrasp.policy.uncertainty import UCB_SCHEDULES, UNCERTAINTY_KINDS
+from lerobot_uncgrasp.policy.uncertainty import UCB_SCALES, UCB_SCHEDULES, UNCERTAINTY_KINDS
 
 CRITICS = ("mv", "qr")
 EXPLORATIONS = ("sac", "ucb")
@@ -51,6 +51,9 @@ class UncGraspConfig(PreTrainedConfig):
     exploration: str = "ucb"  # "ucb" (argmax Q + delta * V) or "sac" (sample the Gaussian policy)
     uncertainty: str = "epistemic"  # V for UCB: "epistemic", "aleatoric" or "total"
     ucb_ratio: float = 1.0  # delta
+    # What delta multiplies: "variance" (V, the paper's Eq. 3.12 as written) or "std" (sqrt(V), in Q's
+    # units). Measured on an offline MV checkpoint: see docs/results/ucb_scale/report.md.
+    ucb_scale: str = "variance"
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -127,6 +130,7 @@ class UncGraspConfig(PreTrainedConfig):
         _check_choice("exploration", self.exploration, EXPLORATIONS)
         _check_choice("uncertainty", self.uncertainty, UNCERTAINTY_KINDS)
         _check_choice("ucb_schedule", self.ucb_schedule, UCB_SCHEDULES)
+        _check_choice("ucb_scale", self.ucb_scale, UCB_SCALES)
         _check_choice("bootstrap", self.bootstrap, BOOTSTRAPS)
         if self.ensemble_size < 1:
             raise ValueError(f"ensemble_size must be >= 1, got {self.ensemble_size}")

@@ -43,7 +43,15 @@ from lerobot_uncgrasp.policy.nets import (
     squash_tilt_log_det,
 )
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS, check_policy_maps
-from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb, ucb_delta, uncertainty_map
+from lerobot_uncgrasp.policy.uncertainty import (
+    mv_uncertainty,
+    qr_uncertainty,
+    selection_diagnostics,
+    ucb,
+    ucb_bonus_map,
+    ucb_delta,
+    uncertainty_map,
+)
 
 DENSE_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK)
 logger = logging.getLogger(__name__)
@@ -56,8 +64,9 @@ class UncGraspPolicy(PreTrainedPolicy):
     action, as evaluation requires); `set_online_step(step)` drives the cosine UCB schedule.
     After every `select_action`, `last_selection` holds per-sample `pixel` (B, 2) long (-1 for
     no grasp), `q` (B,) the ensemble's Q of the executed grasp, `uncertainty` (B,) the configured
-    uncertainty map at that pixel, `delta` (float, the UCB ratio used; 0 unless UCB explored) and
-    `no_grasp` (B,) bool.
+    uncertainty map at that pixel, `delta` (float, the UCB ratio used; 0 unless UCB explored),
+    `no_grasp` (B,) bool and `diagnostics` (`uncertainty.selection_diagnostics`: the UCB bonus
+    against the Q gap, whether exploration changed the choice, the agents' spread there).
     """
 
     config_class = UncGraspConfig
@@ -94,16 +103,17 @@ class UncGraspPolicy(PreTrainedPolicy):
         """LeRobot's loader, with the checkpoint checked first: a missing local folder is reported
         as such (not as a bad Hub repo id), and every JSON and safetensors file of a local folder
         (config, weights, the processors loaded next to it) must parse, with finite weights; the
-        error names the file (`hub.verify.verify_pretrained_model`)."""
-        from pathlib import Path
-
+        error names the file (`hub.verify.verify_pretrained_model`). A Hub repo id is downloaded
+        first (bounded in time, `hub.limits`); one the project ships falls back to its shipped copy
+        when the Hub cannot serve it, and says so (`hub.transfer.pull_checkpoint`)."""
+        from lerobot_uncgrasp.hub.transfer import resolve_pretrained
         from lerobot_uncgrasp.hub.verify import check_local_path, verify_pretrained_model
 
         check_local_path(pretrained_name_or_path)
-        folder = Path(str(pretrained_name_or_path))
-        if folder.is_dir():
-            verify_pretrained_model(folder)
-        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
+        download = {k: kwargs[k] for k in ("cache_dir", "local_files_only", "force_download") if kwargs.get(k)}
+        folder = resolve_pretrained(pretrained_name_or_path, revision=kwargs.get("revision"), **download)
+        verify_pretrained_model(folder)
+        return super().from_pretrained(folder, config=config, **kwargs)
 
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
@@ -219,9 +229,10 @@ class UncGraspPolicy(PreTrainedPolicy):
         out = self.model.critic(state_features, action_map.unsqueeze(1))  # every critic on the executed A_mu
         maps = self._ensemble_maps(out)
         v = uncertainty_map(maps, self.config.uncertainty)
-        maps["q_ucb"] = ucb(maps["q"], v, self.ucb_delta)
+        u = ucb_bonus_map(v, self.config.ucb_scale)
+        maps["q_ucb"] = ucb(maps["q"], u, self.ucb_delta)
         maps["action_map"] = action_map
-        internals = {"mean": mean, "log_std": log_std, "state_features": state_features, "obs": obs, "v": v}
+        internals = {"mean": mean, "log_std": log_std, "state_features": state_features, "obs": obs, "v": v, "u": u}
         return maps, internals
 
     @torch.no_grad()
@@ -280,8 +291,10 @@ class UncGraspPolicy(PreTrainedPolicy):
         reasons = [self._no_grasp_reason(mask[b], finite[b], candidates[b]) if no_grasp[b] else "" for b in range(B)]
         if broken.any():
             logger.error("uncgrasp: no grasp, %s", next(r for r, bad in zip(reasons, broken.tolist(), strict=True) if bad))
+        diagnostics = selection_diagnostics(maps["q"], internals["u"], maps["member_q"], candidates, pixel,
+                                            self.ucb_delta if self.config.exploration == "ucb" else 0.0)
         self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
-                               "reason": reasons}
+                               "reason": reasons, "diagnostics": diagnostics}
         return action
 
     @staticmethod

@@ -23,6 +23,7 @@ from lerobot_uncgrasp.cell.workspace import approach_from_angles
 
 INPUT_CHANNELS = 8  # color 3, normals 3, height 1, mask 1
 ACTION_FEATURES = 5  # alpha, beta (scaled by max_tilt), approach direction (3)
+TILT_MARGIN = 1e-6  # relative: squash_tilt's bound is max_tilt * (1 - TILT_MARGIN)
 
 
 class EnsembleConv2d(nn.Module):
@@ -198,9 +199,11 @@ def squash_tilt(u: torch.Tensor, max_tilt: float, dim: int = 2) -> torch.Tensor:
     acos(cos(alpha) cos(beta)) is at most |(alpha, beta)| (the hypotenuse of a right spherical
     triangle is shorter than the flat one), so every action is within the cell's max_tilt. Squashing
     each angle to +-max_tilt separately allowed combined tilts up to 0.80 rad for a 0.6 rad cell.
-    Near 0 it is the identity times max_tilt, like the per-angle tanh it replaces."""
+    Near 0 it is the identity times max_tilt, like the per-angle tanh it replaces. The bound sits
+    TILT_MARGIN inside max_tilt: a saturated float32 angle of exactly max_tilt reads 0.6000000238 rad,
+    which the cell's check (`check_grasp`) refuses."""
     r = (u.square().sum(dim=dim, keepdim=True) + 1e-12).sqrt()
-    return max_tilt * (torch.tanh(r) / r) * u
+    return max_tilt * (1.0 - TILT_MARGIN) * (torch.tanh(r) / r) * u
 
 
 def squash_tilt_log_det(u: torch.Tensor, max_tilt: float, dim: int = 2) -> torch.Tensor:
@@ -208,7 +211,8 @@ def squash_tilt_log_det(u: torch.Tensor, max_tilt: float, dim: int = 2) -> torch
     A radial map g(r) u / r in 2-D has determinant g'(r) g(r) / r."""
     r = (u.square().sum(dim=dim) + 1e-12).sqrt()
     t = torch.tanh(r)
-    return torch.log(max_tilt * (1 - t.square()) + 1e-6) + torch.log(max_tilt * t / r + 1e-6)
+    bound = max_tilt * (1.0 - TILT_MARGIN)
+    return torch.log(bound * (1 - t.square()) + 1e-6) + torch.log(bound * t / r + 1e-6)
 
 
 def action_features(action: torch.Tensor, max_tilt: float) -> torch.Tensor:

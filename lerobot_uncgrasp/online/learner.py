@@ -15,8 +15,22 @@ import torch
 
 from lerobot_uncgrasp.constants import OBS_COLOR
 from lerobot_uncgrasp.online.policies import build_agent, build_ensemble, cpu_state, make_processors
+from lerobot_uncgrasp.online.replay import bootstrap_weights
 
 logger = logging.getLogger(__name__)
+
+# Added to the run's seed for the agents' views of the pretraining frames, so that an agent's view of
+# frame i is not its view of the replay's transition i.
+OFFLINE_VIEW_SEED = 1_000_003
+
+
+def offline_sampling_probabilities(num_frames: int, agent: int, kind: str, seed: int, prob: float = 0.5) -> np.ndarray:
+    """How often agent `agent` draws each pretraining frame: its bootstrap view of them (the policy's
+    `bootstrap` / `bootstrap_prob`, as the replay's transitions), normalised. Without it every agent
+    is pulled to the same labels at the same rate, which shrinks the disagreement epistemic UCB
+    explores (issue 11). Uniform for `none`, or if a view drew no frame at all."""
+    w = bootstrap_weights(np.arange(num_frames), agent, kind, seed + OFFLINE_VIEW_SEED, prob)
+    return w / w.sum() if w.sum() > 0 else np.full(num_frames, 1.0 / num_frames)
 
 
 def replay_batch_to_tensors(batch: dict) -> dict:
@@ -59,7 +73,7 @@ class Learner:
         self.optimizer = self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
         self.grad_clip = float(getattr(self.policy.config, "grad_clip_norm", 0.0) or 0.0)
         self.step = int(start_step)
-        latest = ray.get(params.latest.remote(agent))
+        latest = ray.get(params.latest.remote(agent)) if params is not None else None  # None: in process
         if latest is not None and latest[0] > self.step:
             # Ray restarted this learner mid-run: continue from the weights it last published.
             self.step = latest[0]
@@ -72,8 +86,11 @@ class Learner:
             self.optimizer = load_optimizer_state(self.optimizer, Path(optimizer_state_path))
         self.offline: dict[str, torch.Tensor] | None = None
         self.offline_fraction = offline_fraction
+        self.offline_p: np.ndarray | None = None
         if offline_dataset and offline_fraction > 0:
             self.offline = load_offline_frames(offline_dataset.get("repo_id") or "local/offline", offline_dataset.get("root"))
+            self.offline_p = offline_sampling_probabilities(len(self.offline[OBS_COLOR]), agent, policy_cfg.bootstrap, seed,
+                                                            policy_cfg.bootstrap_prob)
         self.rng = np.random.default_rng([seed, agent, self.step])
         self.wait_s = 0.0
         self.train_s = 0.0  # data_s + model_s: everything after the replay handed out a batch
@@ -84,8 +101,10 @@ class Learner:
     def _transition_batch(self, batch: dict) -> dict:
         return replay_batch_to_tensors(batch)
 
-    def _offline_batch(self) -> dict:
-        idx = torch.from_numpy(self.rng.integers(0, len(self.offline[OBS_COLOR]), size=self.batch_size))
+    def offline_batch(self) -> dict:
+        """A batch of pretraining frames from this agent's bootstrap view of them (`offline_p`)."""
+        idx = torch.from_numpy(self.rng.choice(len(self.offline[OBS_COLOR]), size=self.batch_size, replace=True,
+                                               p=self.offline_p))
         return {k: v[idx] for k, v in self.offline.items()}
 
     def train_step(self, batch: dict) -> dict:
@@ -119,7 +138,7 @@ class Learner:
                 self.wait_s += time.perf_counter() - t0
                 continue
             t1 = time.perf_counter()
-            batch = self._offline_batch() if use_offline else self._transition_batch(batch)
+            batch = self.offline_batch() if use_offline else self._transition_batch(batch)
             self.data_s += time.perf_counter() - t1
             self.last_info = self.train_step(batch)
             self.train_s += time.perf_counter() - t1

@@ -11,6 +11,7 @@ import pytest
 from lerobot_uncgrasp.sim import BinScene, SceneConfig, oracle_action
 from lerobot_uncgrasp.sim.models.objects import (
     HARD_KINDS,
+    MIN_CURVED_RADIUS,
     OBJECT_CLASSES,
     REGULAR_KINDS,
     ObjectSpec,
@@ -21,6 +22,7 @@ from lerobot_uncgrasp.sim.suction import COLLISION_GROUP, predicted_lift_load
 
 TINY = dict(camera_width=160, camera_height=120, map_height=24, map_width=32)
 UP = (1.0, 0.0, 0.0, 0.0)
+LYING = (0.7071068, 0.0, 0.7071068, 0.0)  # a capsule's axis (z) turned onto x: it lies on its side
 
 
 @pytest.fixture(scope="module")
@@ -47,13 +49,27 @@ def test_every_object_kind_has_a_grasp_that_seals_and_holds(scene, kind):
 
 
 @pytest.mark.parametrize("spec", [
-    ObjectSpec("ball", (0.026,), (0.3, 0.3, 0.9, 1.0), 400.0),  # the smallest ball of the hard set
-    ObjectSpec("capsule", (0.022, 0.03), (0.3, 0.9, 0.3, 1.0), 500.0),  # the thinnest capsule
+    ObjectSpec("ball", (MIN_CURVED_RADIUS,), (0.3, 0.3, 0.9, 1.0), 400.0),  # the smallest ball of the hard set
+    ObjectSpec("capsule", (MIN_CURVED_RADIUS, 0.03), (0.3, 0.9, 0.3, 1.0), 500.0),  # the thinnest capsule
 ], ids=["smallest_ball", "thinnest_capsule"])
 def test_the_roundest_curved_objects_still_seal(scene, spec):
-    scene.reset(seed=2, specs=[spec], poses=[(0.5, 0.0, spec.size[0] + 0.001, *UP)])
+    scene.reset(seed=2, specs=[spec], poses=[(0.5, 0.0, spec.size[0] + 0.001, *(LYING if spec.kind == "capsule" else UP))])
     outcome, _ = _oracle_grasp(scene)
     assert outcome.success, outcome.reason
+
+
+@pytest.mark.parametrize("spec", [
+    ObjectSpec("ball", (0.021,), (0.3, 0.3, 0.9, 1.0), 400.0),
+    ObjectSpec("capsule", (0.021, 0.03), (0.3, 0.9, 0.3, 1.0), 500.0),
+], ids=["ball_r21", "capsule_r21"])
+def test_curved_surfaces_rounder_than_the_cups_minimum_workpiece_radius_do_not_seal(scene, spec):
+    # The SPB1 30 datasheet's minimum convex workpiece radius is 25 mm: a 21 mm ball or capsule, met
+    # square from above at its top, is beyond what the bellows conforms to.
+    assert MIN_CURVED_RADIUS > 0.025
+    scene.reset(seed=2, specs=[spec], poses=[(0.5, 0.0, spec.size[0] + 0.001, *(LYING if spec.kind == "capsule" else UP))])
+    top = scene.object_states()[0].position + np.array([0.0, 0.0, spec.size[0]])
+    seal = scene.predict_seal(np.array([*top, 0.0, 0.0]))
+    assert not seal.sealed and ("bulges" in seal.reason or "not flat" in seal.reason), seal.reason
 
 
 def test_an_off_centre_heavy_block_tears_off_its_light_end_and_holds_near_its_centre_of_mass(scene):

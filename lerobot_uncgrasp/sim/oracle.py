@@ -9,11 +9,13 @@ A dense search over every object still in the bin, scored by the twin's own phys
    rim is and how far the surface bulges into the cup. Points the seal test would certainly reject
    are dropped; the rest are ranked by the load their hold would carry at the peak of the lift.
 3. Full prediction: for the best `points_per_object` points of every object (spread over its
-   surface) and each approach tilt (along the normal, halfway, straight down), the seal test of the
-   real attempt (`BinScene.predict_seal`, the same rim rays) and the lift load of the sealed object
+   surface, half a cup radius apart; up to `max_points_per_object` while none of them seals) and
+   each approach tilt (along the normal, halfway, straight down), the seal test of the real attempt
+   (`BinScene.predict_seal`, the same rim rays) and the lift load of the sealed object
    (`suction.predicted_lift_load`, the same capacity as the vacuum's hold during the attempt).
-4. Choice: the most likely hold: a predicted seal whose load is lowest, preferring objects with
-   nothing resting on them and the top of the pile. When nothing is predicted to seal, one of the
+4. Choice: the most likely hold: a predicted seal whose load is lowest and whose planarity, bulge
+   and angle keep a margin to the seal limits (objects shift as the lip touches them), preferring
+   objects with nothing resting on them and the top of the pile. When nothing is predicted to seal, one of the
    best-screened points is pressed (drawn from the scene's generator, so runs stay reproducible):
    a failed press shifts the pile.
 
@@ -31,7 +33,7 @@ import mujoco
 import numpy as np
 
 from lerobot_uncgrasp.cell.workspace import angles_from_normals
-from lerobot_uncgrasp.sim.suction import COLLISION_GROUP, SealResult, predicted_lift_load
+from lerobot_uncgrasp.sim.suction import COLLISION_GROUP, SealResult, SuctionParams, predicted_lift_load
 
 _GROUPS = np.zeros(6, dtype=np.uint8)
 _GROUPS[COLLISION_GROUP] = 1
@@ -48,17 +50,30 @@ class OracleCandidate:
     load: float
     resting_on_it: int  # live objects whose weight rests on the target (they would ride along or pin it)
     height: float  # of the grasp point above the bin floor [m]
+    params: SuctionParams | None = None  # the seal limits the prediction was made with
 
     @property
     def predicted_hold(self) -> bool:
         return self.seal.sealed and self.load < 1.0 and self.resting_on_it == 0
 
     @property
+    def seal_margin(self) -> float:
+        """How close the predicted seal is to the seal test's limits: the largest of planarity, bulge
+        and angle over their tolerances (0 on a plane met square, 1 at a limit). Objects shift
+        under the lip as it touches, so a seal near a limit may be lost by the time the vacuum is on."""
+        s, p = self.seal, self.params
+        if not s.sealed or p is None:
+            return math.inf
+        return max(s.planarity / p.planarity_tol, max(s.bulge, 0.0) / p.max_bulge, s.angle / p.max_seal_angle)
+
+    @property
     def score(self) -> float:
         if not self.seal.sealed:
             return -math.inf
-        # Lowest load first; an object under another may come up with it on top or be pinned.
-        return -self.load - 0.5 * self.resting_on_it + 0.5 * self.height
+        # Lowest load first; an object under another may come up with it on top or be pinned; a
+        # seal with margin to the seal limits before one near them (a touch can shift the object).
+        margin_penalty = 0.5 * max(0.0, self.seal_margin - 0.5)
+        return -self.load - 0.5 * self.resting_on_it + 0.5 * self.height - margin_penalty
 
 
 def lift_acceleration(sim) -> float:
@@ -147,7 +162,7 @@ def _tilted(normal: np.ndarray, fraction: float, max_tilt: float) -> np.ndarray:
 
 
 def oracle_candidates(sim, spacing: float = 0.004, points_per_object: int = 3, tilts: tuple[float, ...] = TILT_FRACTIONS,
-                      enough: int = 3) -> tuple[list[OracleCandidate], list[OracleCandidate]]:
+                      enough: int = 3, max_points_per_object: int = 12) -> tuple[list[OracleCandidate], list[OracleCandidate]]:
     """(fully predicted candidates, screened points not fully predicted) for a `BinScene`.
 
     Objects are predicted in the order of their best screened point; the search stops once `enough`
@@ -186,15 +201,19 @@ def oracle_candidates(sim, spacing: float = 0.004, points_per_object: int = 3, t
             screened += [_candidate(sim, centres[i], normal[i], state, _UNPREDICTED, math.inf, resting[b]) for i in order[:2]]
             continue
         chosen: list[int] = []
-        for i in order:  # the best points, at least a cup radius apart
-            if all(np.linalg.norm(centres[i] - centres[j]) >= params.radius for j in chosen):
+        for i in order:  # the best points, at least half a cup radius apart
+            if all(np.linalg.norm(centres[i] - centres[j]) >= 0.5 * params.radius for j in chosen):
                 chosen.append(int(i))
-                if len(chosen) >= points_per_object:
+                if len(chosen) >= max_points_per_object:
                     break
         screened += [_candidate(sim, centres[i], normal[i], state, _UNPREDICTED, math.inf, resting[b])
                      for i in order[:2 * points_per_object] if int(i) not in chosen]
-        object_sure = False
-        for i in chosen:
+        object_sure = object_sealed = False
+        for n_tried, i in enumerate(chosen):
+            # The best `points_per_object` points, and further ones while none of them seals: the
+            # best-loaded points of an L block lie in its inner corner, where the lip overhangs.
+            if n_tried >= points_per_object and object_sealed:
+                break
             centre = _centred(points, body, idx[i], b, spacing, params.radius)
             for fraction in tilts:
                 n = _tilted(normal[i], fraction, sim.cell.max_tilt)
@@ -210,7 +229,8 @@ def oracle_candidates(sim, spacing: float = 0.004, points_per_object: int = 3, t
                 elif seal.sealed:
                     seal = SealResult(False, "the lip seals on another object", body_id=seal.body_id)
                 full.append(_candidate(sim, centres[i], n, state, seal, load, resting[b], action))
-                if load < 0.5:
+                object_sealed |= seal.sealed
+                if load < 0.5 and full[-1].seal_margin <= 0.5:
                     object_sure = True
                     break  # a sure hold: other tilts of this point cannot do much better
             if object_sure:
@@ -242,7 +262,7 @@ def _candidate(sim, centre, n, state, seal, load, resting, action=None) -> Oracl
         p = sim.frame.to_base(centre)
         action = np.array([p[0], p[1], p[2], alpha, beta])
     return OracleCandidate(np.asarray(action, dtype=np.float32), state.name, seal, float(load), int(resting),
-                           float(action[2]))
+                           float(action[2]), sim.suction)
 
 
 def oracle_action(sim, return_all: bool = False):

@@ -33,7 +33,7 @@ from lerobot_uncgrasp.sim.camera import (
 )
 from lerobot_uncgrasp.sim.frames import BaseFrame
 from lerobot_uncgrasp.sim.models.objects import TRANSPARENT_VISUAL_GROUP, ObjectSpec, sample_object_specs
-from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams, evaluate_seal
+from lerobot_uncgrasp.sim.suction import SealResult, SuctionParams, evaluate_seal, is_static_body
 
 MODES = ("floating", "arm")
 
@@ -223,7 +223,7 @@ class BinScene:
         lx, ly = (s / 2 for s in self.cell.bin_inner_size)
         cx, cy, _ = self.cell.bin_center
         for _ in range(rounds):
-            fallen = [i for i in range(len(self.specs)) if not self._in_bin(i)]
+            fallen = [i for i in range(len(self.specs)) if not self._in_bin(i) or self._sunk_into_cell(i)]
             if not fallen:
                 return
             inside = [i for i in range(len(self.specs)) if i not in fallen]
@@ -238,6 +238,21 @@ class BinScene:
                 top += r
             mujoco.mj_forward(m, d)
             self._settle(self.config.settle_time, min_time=0.3 + math.sqrt(2 * top / 9.81))
+
+    def _sunk_into_cell(self, i: int, depth: float = 0.004) -> bool:
+        """True if object i penetrates the tray or stand by more than `depth` metres: dropped onto the
+        pile, it can be driven into the floor (a capsule falling end first sank 27 mm into it, seed
+        910006), where the floor's contact force pins it against every lift."""
+        m, d = self.model, self.data
+        own = set(self._obj_geoms[i].tolist())
+        for k in range(d.ncon):
+            c = d.contact[k]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if c.dist < -depth and (g1 in own) != (g2 in own):
+                other = g2 if g1 in own else g1
+                if is_static_body(m, int(m.geom_bodyid[other])):
+                    return True
+        return False
 
     def _drop_orientation(self, spec: ObjectSpec) -> np.ndarray:
         """Boxes and cylinders fall roughly face down (as parts tipped from a tote do), with a random

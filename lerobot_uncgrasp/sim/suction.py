@@ -32,15 +32,18 @@ class SuctionParams:
     diameter: float = 0.03
     bellows_length: float = 0.02
     vacuum_pressure_kpa: float = 60.0
-    efficiency: float = 0.8  # share of the ideal vacuum force a real lip keeps
-    friction: float = 0.6  # lip/surface friction against shear
+    # The Schmalz SPB1 30 datasheet (sim/README.md, "Seal limits"): pull-off force 30.6 N at -0.6 bar,
+    # i.e. 0.72 of the ideal 60 kPa x 7.07 cm^2; lateral force 15.5 N, i.e. 0.51 of the pull-off force;
+    # stroke 13 mm; minimum convex workpiece radius 25 mm.
+    efficiency: float = 0.72  # share of the ideal vacuum force the lip holds before it pulls off
+    friction: float = 0.5  # lip/surface friction against shear (lateral over pull-off force)
     rim_rays: int = 16
-    compliance: float = 0.6  # share of the bellows length the lip can stretch over to conform
-    # What the 1.5-fold bellows conforms to (sim/README.md, "Seal limits"): a minimum workpiece radius
-    # of about 22 mm on a sphere (the cap of a 22 mm sphere under a 15 mm rim rises 5.9 mm) and of
-    # about 19 mm on a cylinder (its rim points lie within 3.7 mm of their plane).
-    planarity_tol: float = 0.004  # rim points' largest distance from their best-fit plane
-    max_bulge: float = 0.006  # how far the surface inside the rim may rise into the cup
+    compliance: float = 0.65  # share of the bellows length the lip can stretch over to conform (13 mm stroke)
+    # What the bellows conforms to: the datasheet's minimum workpiece radius of 25 mm, as the seal test
+    # measures it under the 15 mm rim: a 25 mm sphere's cap rises 5.0 mm into the cup, the rim points on
+    # a 25 mm cylinder lie within 2.57 mm of their plane.
+    planarity_tol: float = 0.0026  # rim points' largest distance from their best-fit plane
+    max_bulge: float = 0.005  # how far the surface inside the rim may rise into the cup
     max_seal_angle: float = math.radians(22.0)  # approach axis vs. surface normal
 
     @property
@@ -114,7 +117,7 @@ def evaluate_seal(model, data, origin: np.ndarray, axis: np.ndarray, max_distanc
     if np.any(bodies != bodies[0]) or center_body != bodies[0]:
         return SealResult(False, "rim overhangs the object (the lip lands on more than one surface)", contact_distance=contact)
     body = int(bodies[0])
-    if _is_static(model, body):
+    if is_static_body(model, body):
         return SealResult(False, "lip lands on the bin, not on an object", contact_distance=contact)
     pts = rim_origins + dists[:, None] * axis
     centroid = pts.mean(axis=0)
@@ -140,7 +143,7 @@ def evaluate_seal(model, data, origin: np.ndarray, axis: np.ndarray, max_distanc
     return SealResult(True, "sealed", **common)
 
 
-def _is_static(model, body: int) -> bool:
+def is_static_body(model, body: int) -> bool:
     """True for bodies that do not move (the bin, the stand, the world)."""
     while body > 0:
         if model.body_jntnum[body] > 0 or model.body_mocapid[body] >= 0:

@@ -42,8 +42,12 @@ OBJECT_CLASSES = {
     "l_block": "irregular", "t_block": "irregular",
 }
 CLASS_NAMES = ("regular", "transparent", "curved", "irregular")
-# robosuite's lemon mesh (40 x 40 x 68 mm) scaled to a household lemon (about 52 x 52 x 88 mm).
-LEMON_SCALE = 1.3
+# robosuite's lemon mesh (40 x 40 x 68 mm) scaled to a large household lemon (about 56 x 56 x 95 mm), so
+# that its side is as round as the cup's minimum workpiece radius (25 mm) or flatter.
+LEMON_SCALE = 1.4
+# The smallest radius of every curved surface the hard set offers the cup: just above the Schmalz SPB1 30's
+# minimum convex workpiece radius of 25 mm (sim/README.md, "Seal limits").
+MIN_CURVED_RADIUS = 0.0255
 HARD_KINDS = ("clear_box", "clear_cylinder", "ball", "capsule", "bottle", "l_block", "t_block", "lemon")
 OBJECT_SETS = {"regular": REGULAR_KINDS, "hard": HARD_KINDS, "mixed": REGULAR_KINDS + HARD_KINDS}
 TEXTURES = ("WoodLight", "WoodRed", "WoodBlue", "PlasterCream", "Ceramic", "Clay", "FeltGray", "Brass")
@@ -113,37 +117,49 @@ def sample_object_spec(rng: np.random.Generator, kind: str) -> ObjectSpec:
         alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
         return ObjectSpec(kind, size, (0.85, 0.9, 0.95, alpha), u(200, 500), friction=0.6)
     if kind == "clear_cylinder":
-        # Jars and glasses: a cap at least 44 mm across, and lying down a side the bellows conforms to.
-        size = (u(0.022, 0.035), u(0.02, 0.045))
+        # Jars and glasses: a cap at least 51 mm across, and lying down a side the bellows conforms to.
+        size = (u(MIN_CURVED_RADIUS, 0.035), u(0.02, 0.045))
         alpha = 0.2 if u() < 0.6 else u(0.5, 0.75)
         return ObjectSpec(kind, size, (0.85, 0.92, 0.95, alpha), u(200, 500), friction=0.6)
-    # Curved objects are at least as round as the cup's minimum workpiece radius (suction.py): a
-    # ball from a tennis ball to an orange, capsules like a roll of tape or a lotion tube on its side.
+    # Curved objects are no rounder than the cup's minimum workpiece radius (suction.py), and most are
+    # close to it, where the seal needs the approach along the surface normal: a ball from an apricot
+    # to an orange, capsules like a roll of tape or a deodorant stick on its side.
     if kind == "ball":
-        return ObjectSpec(kind, (u(0.026, 0.04),), _colour(rng), u(100, 400))  # 8-110 g
-    if kind == "capsule":
-        return ObjectSpec(kind, (u(0.022, 0.03), u(0.03, 0.06)), _colour(rng), u(150, 500))  # radius, half-length
+        return ObjectSpec(kind, (u(MIN_CURVED_RADIUS, 0.04),), _colour(rng), u(100, 400))  # 7-110 g
+    if kind == "capsule":  # radius, half-length
+        return ObjectSpec(kind, (u(MIN_CURVED_RADIUS, 0.032), u(0.03, 0.06)), _colour(rng), u(150, 500))
     if kind == "bottle":  # robosuite's mesh (a 0.5 l bottle, 55 x 58 x 190 mm), 50-190 g
         return ObjectSpec(kind, (0.028, 0.029, 0.095), _colour(rng), u(100, 400))
-    if kind == "lemon":  # robosuite's mesh scaled by LEMON_SCALE, 80-120 g
+    if kind == "lemon":  # robosuite's mesh scaled by LEMON_SCALE, 100-150 g
         half = (0.02 * LEMON_SCALE, 0.02 * LEMON_SCALE, 0.034 * LEMON_SCALE)
         return ObjectSpec(kind, half, (1.0, 0.9, 0.2, 1.0), u(650, 950))
     if kind in ("l_block", "t_block"):
         # Arms 38-50 mm wide, 34-40 mm thick (the cup fits on a block lying on its side too), 8-13 cm
-        # long; the second arm 2-8x denser (a tool's metal head on its plastic handle): 50-700 g.
+        # long; a plastic handle (200-400 kg/m^3, hollow) and a head 4-12x denser (a tool's metal
+        # head): 0.1-1.2 kg, most of it in the head, so a lift far out on the handle tears off.
         arm, width, thick = u(0.04, 0.065), u(0.019, 0.025), u(0.017, 0.02)
-        return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(150, 300), heavy_ratio=u(2.0, 8.0))
+        return ObjectSpec(kind, (arm, width, thick), _colour(rng), u(200, 400), heavy_ratio=u(4.0, 12.0))
     raise ValueError(f"Unknown object kind {kind!r}; known: {sorted(set(OBJECT_SETS['mixed']))}")
 
 
 def sample_object_specs(rng: np.random.Generator, object_set: str, num_objects: int) -> list[ObjectSpec]:
-    """`num_objects` specs drawn uniformly over the kinds of `object_set` ("regular", "hard", "mixed")."""
+    """`num_objects` specs of `object_set`: "regular" and "mixed" uniformly over their kinds, "hard"
+    uniformly over its classes (transparent, curved, irregular), then over the kinds of the class, so
+    that each of the paper's reasons is a third of the bin (curved has four kinds, the others two)."""
     if object_set not in OBJECT_SETS:
         raise ValueError(f"Unknown object set {object_set!r}; choose one of {sorted(OBJECT_SETS)}")
     if num_objects < 1:
         raise ValueError(f"num_objects must be at least 1, got {num_objects}")
     kinds = OBJECT_SETS[object_set]
-    return [sample_object_spec(rng, kinds[int(rng.integers(len(kinds)))]) for _ in range(num_objects)]
+    if object_set != "hard":
+        return [sample_object_spec(rng, kinds[int(rng.integers(len(kinds)))]) for _ in range(num_objects)]
+    classes = sorted({OBJECT_CLASSES[k] for k in kinds}, key=CLASS_NAMES.index)
+    by_class = {c: [k for k in kinds if OBJECT_CLASSES[k] == c] for c in classes}
+    specs = []
+    for _ in range(num_objects):
+        members = by_class[classes[int(rng.integers(len(classes)))]]
+        specs.append(sample_object_spec(rng, members[int(rng.integers(len(members)))]))
+    return specs
 
 
 def _material(spec: ObjectSpec, name: str) -> CustomMaterial | None:

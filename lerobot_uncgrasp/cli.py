@@ -19,13 +19,17 @@ BAD_INPUT_EXIT_CODE = 2  # as argparse: the command line (or a config file) was 
 
 def policy_config_from_path(path: str) -> PreTrainedConfig:
     """The policy config saved at `--policy.path`, with the `--policy.*` flags (and the config
-    file's policy values) on top, as `lerobot-train` and `lerobot-eval` read it."""
+    file's policy values) on top, as `lerobot-train` and `lerobot-eval` read it. A Hub repo id is
+    downloaded first (a shipped one falls back to its shipped copy when the Hub cannot serve it), and
+    `pretrained_path` is the local folder, so everything downstream loads from disk."""
+    from lerobot_uncgrasp.hub.transfer import resolve_pretrained
     from lerobot_uncgrasp.hub.verify import check_local_path
 
     check_local_path(path)  # a missing local folder, reported as such (not as a bad Hub repo id)
+    folder = resolve_pretrained(path, revision=parser.get_pretrained_revision("policy"))
     overrides = parser.get_yaml_overrides("policy") + (parser.get_cli_overrides("policy") or [])
-    cfg = PreTrainedConfig.from_pretrained(path, cli_overrides=overrides)
-    cfg.pretrained_path = Path(path)
+    cfg = PreTrainedConfig.from_pretrained(folder, cli_overrides=overrides)
+    cfg.pretrained_path = Path(folder)
     return cfg
 
 

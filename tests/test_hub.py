@@ -1,19 +1,18 @@
 """Hub push/pull: the round trip through local folders in the exact Hub layout, and the push path
-against a STAND-IN of the Hub HTTP API (a tiny HTTP server on 127.0.0.1 that `HfApi(endpoint=...)`
-talks to), including an upload cut off mid-way and its retry. Nothing here reaches the real Hub."""
+against a STAND-IN of the Hub HTTP API (`hub_standin.StandInHub`, a small HTTP server on 127.0.0.1 that
+`HfApi(endpoint=...)` talks to), including an upload cut off mid-way and its retry. Nothing here reaches
+the real Hub. Downloads from the stand-in (policy, lerobot-eval, LeRobotDataset): test_hub_roundtrip.py."""
 
 from __future__ import annotations
 
-import base64
 import json
 import threading
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-import yaml
+from hub_standin import SilentServer, StandInHub
 from safetensors.torch import save_file
 
 from lerobot_uncgrasp.hub import (
@@ -34,111 +33,15 @@ from lerobot_uncgrasp.hub.sync import folder_fingerprint
 
 
 # ----------------------------------------------------------------------------- stand-in Hub
-class StandInHub(ThreadingHTTPServer):
-    """Stand-in of the Hub HTTP API: repos/create, preupload, commit (ndjson, inline base64 files), tag.
-
-    `drop_commits` cuts the next N commit uploads off mid-body (the connection closes without an
-    answer, as a dying network would); `hold_commits` makes commits wait until it is set."""
-
-    daemon_threads = True
-
-    def __init__(self):
-        super().__init__(("127.0.0.1", 0), _Handler)
-        self.repos: dict[tuple[str, str], dict[str, bytes]] = {}
-        self.tags: dict[tuple[str, str], list[str]] = {}
-        self.commits = 0
-        self.drop_commits = 0
-        self.hold_commits: threading.Event | None = None
-        self.commit_started = threading.Event()
-        self.requests: list[str] = []
-        self.cards: list[str] = []
-
-    @property
-    def endpoint(self) -> str:
-        return f"http://127.0.0.1:{self.server_address[1]}"
-
-
-class _Handler(BaseHTTPRequestHandler):
-    protocol_version = "HTTP/1.1"
-
-    def log_message(self, *args):
-        pass
-
-    def _reply(self, status: int, payload) -> None:
-        body = json.dumps(payload).encode()
-        self.send_response(status)
-        self.send_header("Content-Type", "application/json")
-        self.send_header("Content-Length", str(len(body)))
-        self.end_headers()
-        self.wfile.write(body)
-
-    def do_POST(self):
-        hub: StandInHub = self.server
-        path = self.path.split("?")[0]
-        hub.requests.append(f"POST {path}")
-        length = int(self.headers.get("Content-Length", 0))
-        parts = path.strip("/").split("/")
-        if path == "/api/repos/create":
-            req = json.loads(self.rfile.read(length))
-            repo_type = req.get("type", "model")
-            repo_id = f"{req['organization']}/{req['name']}" if req.get("organization") else req["name"]
-            hub.repos.setdefault((repo_type, repo_id), {})
-            return self._reply(200, {"url": f"{hub.endpoint}/{repo_id}", "name": repo_id})
-        if path == "/api/validate-yaml":  # the Hub checks a card's front matter before a commit
-            content = json.loads(self.rfile.read(length))["content"]
-            try:
-                meta = yaml.safe_load(content.split("---")[1]) if content.startswith("---") else {}
-                errors = [] if isinstance(meta, dict) else [{"message": "front matter is not a mapping"}]
-            except yaml.YAMLError as e:
-                errors = [{"message": str(e)}]
-            hub.cards.append(content)
-            return self._reply(400 if errors else 200, {"errors": errors, "warnings": []})
-        if len(parts) >= 6 and parts[0] == "api":
-            repo_type, repo_id, action = parts[1][:-1], f"{parts[2]}/{parts[3]}", parts[4]
-            if action == "preupload":
-                req = json.loads(self.rfile.read(length))
-                files = [{"path": f["path"], "uploadMode": "regular", "shouldIgnore": False} for f in req["files"]]
-                return self._reply(200, {"files": files})
-            if action == "commit":
-                hub.commit_started.set()
-                if hub.hold_commits is not None:
-                    hub.hold_commits.wait(30)
-                if hub.drop_commits > 0:
-                    hub.drop_commits -= 1
-                    self.rfile.read(max(1, length // 2))  # half the upload arrives, then the link dies
-                    self.close_connection = True
-                    self.connection.shutdown(2)
-                    return
-                lines = [json.loads(line) for line in self.rfile.read(length).splitlines() if line.strip()]
-                files = hub.repos.setdefault((repo_type, repo_id), {})
-                for item in lines:
-                    if item["key"] == "file":
-                        files[item["value"]["path"]] = base64.b64decode(item["value"]["content"])
-                hub.commits += 1
-                oid = f"{hub.commits:040x}"
-                return self._reply(200, {"commitUrl": f"{hub.endpoint}/{repo_id}/commit/{oid}", "commitOid": oid})
-            if action == "tag":
-                req = json.loads(self.rfile.read(length))
-                hub.tags.setdefault((repo_type, repo_id), []).append(req["tag"])
-                return self._reply(200, {})
-        self.rfile.read(length)
-        self._reply(404, {"error": f"stand-in Hub does not serve {path}"})
-
-
 @pytest.fixture
 def hub(monkeypatch):
     import huggingface_hub.constants as hf_constants
 
     # The test session runs with HF_HUB_OFFLINE=1; this stand-in lives on 127.0.0.1, so lift it here only.
     monkeypatch.setattr(hf_constants, "HF_HUB_OFFLINE", False)
-    server = StandInHub()
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
+    server = StandInHub().start()
     yield server
-    if server.hold_commits is not None:
-        server.hold_commits.set()
-    server.shutdown()
-    server.server_close()
+    server.stop()
 
 
 @pytest.fixture(autouse=True)
@@ -361,41 +264,6 @@ def test_cli_stages_and_pushes_against_the_stand_in_hub(hub, checkpoint, dataset
 
 
 # ----------------------------------------------------------------------------- bounded Hub calls
-class SilentServer:
-    """Accepts TCP connections on 127.0.0.1 and never sends a byte: a Hub that hangs."""
-
-    def __init__(self):
-        import socket
-
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(64)
-        self.held = []
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._accept, daemon=True)
-        self.thread.start()
-
-    def _accept(self):
-        self.sock.settimeout(0.1)
-        while not self._stop.is_set():
-            try:
-                conn, _ = self.sock.accept()
-                self.held.append(conn)  # held open, never answered
-            except OSError:
-                continue
-
-    @property
-    def endpoint(self) -> str:
-        return f"http://127.0.0.1:{self.sock.getsockname()[1]}"
-
-    def close(self):
-        self._stop.set()
-        self.thread.join(2)
-        for c in self.held:
-            c.close()
-        self.sock.close()
-
-
 @pytest.fixture
 def silent(monkeypatch):
     import huggingface_hub.constants as hf_constants

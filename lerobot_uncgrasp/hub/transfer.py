@@ -17,10 +17,11 @@ import json
 import logging
 import shutil
 import threading
+from dataclasses import replace
 from pathlib import Path
 
 from lerobot_uncgrasp.hub.cards import render_dataset_card, render_model_card
-from lerobot_uncgrasp.hub.limits import bounded_hub_call, endpoint_of
+from lerobot_uncgrasp.hub.limits import HubLimits, HubUnavailable, bounded_hub_call, endpoint_of, hub_limits
 from lerobot_uncgrasp.hub.verify import check_local_path, verify_pretrained_model
 
 logger = logging.getLogger(__name__)
@@ -28,6 +29,7 @@ logger = logging.getLogger(__name__)
 CHECKPOINT_REQUIRED = ("config.json", "model.safetensors")
 CHECKPOINT_PATTERNS = ("*.json", "*.safetensors", "*.md", "*.yaml")
 DATASET_REQUIRED = ("meta/info.json",)
+SHIPPED_RETRIES = 1  # at most this many retries before a shipped repo id falls back to its shipped copy
 
 
 class HubLayoutError(ValueError):
@@ -145,22 +147,63 @@ def push_dataset(
     return upload_staged(staged, repo_id, "dataset", api=api, private=private, message="uncgrasp: grasp episodes", tag=version)
 
 
-def pull_checkpoint(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:
+def pull_checkpoint(
+    repo_id_or_path: str | Path,
+    revision: str | None = None,
+    local_dir: str | Path | None = None,
+    api=None,
+    cache_dir: str | Path | None = None,
+    local_files_only: bool = False,
+    force_download: bool = False,
+) -> Path:
     """A local checkpoint folder in Hub layout (`UncGraspPolicy.from_pretrained` takes it). A name that
-    can only be a path and does not exist is reported as a missing folder, not tried on the Hub."""
+    can only be a path and does not exist is reported as a missing folder, not tried on the Hub. A repo
+    id the project ships (`hub.shipped.SHIPPED_CHECKPOINTS`) that the Hub cannot serve (offline,
+    unreachable, out of time, no such repo) gives its shipped folder, and a log line says so."""
+    from huggingface_hub.errors import LocalEntryNotFoundError, RepositoryNotFoundError
+
+    from lerobot_uncgrasp.hub.shipped import is_shipped, is_shipped_snapshot, say_shipped, use_shipped_checkpoint
+
     p = Path(repo_id_or_path)
     if p.exists():
         return find_pretrained_model(p)
     check_local_path(repo_id_or_path, "checkpoint")
-    path = _download(_api(api), str(repo_id_or_path), "model", revision, local_dir)
+    repo_id = str(repo_id_or_path)
+    limits = None
+    if is_shipped(repo_id):  # a load with a copy at hand: one retry, not the push's patience
+        limits = replace(hub_limits(), retries=min(hub_limits().retries, SHIPPED_RETRIES))
+    try:
+        path = _download(_api(api), repo_id, "model", revision, local_dir, limits=limits, cache_dir=cache_dir,
+                         local_files_only=local_files_only, force_download=force_download)
+    except (HubUnavailable, RepositoryNotFoundError, LocalEntryNotFoundError) as e:
+        if not is_shipped(repo_id):
+            raise
+        if isinstance(e, RepositoryNotFoundError):
+            e.add_note(f"the Hub at {endpoint_of(_api(api))} has no model repo {repo_id}")
+        elif isinstance(e, LocalEntryNotFoundError):
+            e.add_note(f"{repo_id} is not in huggingface_hub's cache, and local_files_only is set")
+        return find_pretrained_model(use_shipped_checkpoint(repo_id, e))
+    if is_shipped_snapshot(path):
+        say_shipped(repo_id, Path(path), "huggingface_hub served the shipped copy from its cache")
     return find_pretrained_model(path)
 
 
-def _download(api, repo_id: str, repo_type: str, revision: str | None, local_dir) -> str:
-    def download() -> str:
-        return api.snapshot_download(repo_id=repo_id, repo_type=repo_type, revision=revision, local_dir=local_dir)
+def resolve_pretrained(name_or_path: str | Path, revision: str | None = None, **download_kwargs) -> Path:
+    """The local folder behind a policy name: a local folder as it is, a Hub repo id downloaded (or
+    its shipped copy, see `pull_checkpoint`). What the policy's and the processors' loaders use."""
+    if Path(str(name_or_path)).is_dir():
+        return Path(str(name_or_path))
+    return pull_checkpoint(name_or_path, revision=revision, **download_kwargs)
 
-    return bounded_hub_call(download, f"pull of {repo_type} {repo_id} (not a local folder either)", endpoint_of(api))
+
+def _download(api, repo_id: str, repo_type: str, revision: str | None, local_dir, limits: HubLimits | None = None,
+              **kwargs) -> str:
+    def download() -> str:
+        return api.snapshot_download(repo_id=repo_id, repo_type=repo_type, revision=revision, local_dir=local_dir,
+                                     **kwargs)
+
+    return bounded_hub_call(download, f"pull of {repo_type} {repo_id} (not a local folder either)", endpoint_of(api),
+                            limits=limits)
 
 
 def pull_dataset(repo_id_or_path: str | Path, revision: str | None = None, local_dir: str | Path | None = None, api=None) -> Path:

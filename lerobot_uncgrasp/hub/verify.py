@@ -26,10 +26,11 @@ _REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*(/[A-Za-z0-9][A-Za-z0-9._-]*)
 
 
 def looks_like_local_path(name: str | Path) -> bool:
-    """True when `name` cannot be a Hub repo id, so it must be meant as a local folder."""
+    """True when `name` cannot be a Hub repo id, so it must be meant as a local folder. A `Path` is
+    judged by its text too: LeRobot hands a Hub repo id on as `Path(repo_id)` (`config.pretrained_path`)."""
     s = str(name)
     return (
-        isinstance(name, Path) or s.startswith((".", "/", "~")) or "\\" in s or s.count("/") > 1
+        s.startswith((".", "/", "~")) or "\\" in s or s.count("/") > 1
         or not _REPO_ID.match(s) or s.endswith("pretrained_model")
     )
 

@@ -208,7 +208,11 @@ def make_uncgrasp_pre_post_processors_from_pretrained(
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
     """The pipelines saved with a checkpoint, with uncgrasp's batch converter (converters are not
-    serialised). LeRobot's `make_pre_post_processors(config, pretrained_path=...)` calls this."""
+    serialised). LeRobot's `make_pre_post_processors(config, pretrained_path=...)` calls this. A Hub
+    repo id resolves as the policy's does (a shipped one falls back to its shipped copy offline)."""
+    from lerobot_uncgrasp.hub.transfer import resolve_pretrained
+
+    pretrained_path = resolve_pretrained(pretrained_path, revision=revision)
     preprocessor = PolicyProcessorPipeline.from_pretrained(
         pretrained_model_name_or_path=pretrained_path,
         config_filename=preprocessor_config_filename,

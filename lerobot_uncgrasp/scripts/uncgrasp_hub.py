@@ -6,6 +6,8 @@
     uncgrasp-hub pull-dataset    --repo_id=user/grasps [--local_dir=DIR]
     uncgrasp-hub sync --datasets='{ROOT: user/grasps}' --checkpoints='{RUN_DIR: user/policy}' --every_min=10
     uncgrasp-hub stage-checkpoint --checkpoint=CKPT --repo_id=user/policy --out_dir=OUT   (the exact Hub layout, no upload)
+    uncgrasp-hub cache-shipped   (the checkpoints shipped in pretrained/ as huggingface_hub's cached revision of their
+                                  repo ids, where it has none: `lerobot-eval --policy.path=<repo id>` then works offline)
 
 The first word is the `--command=` choice (`uncgrasp-hub --command=pull-checkpoint ...` is the same).
 Exits 0 on success; 1 with a one-line message when the Hub cannot be reached in time, a folder is
@@ -32,6 +34,7 @@ COMMANDS = {
     "stage-checkpoint": ("checkpoint", "repo_id", "out_dir"),
     "stage-dataset": ("root", "repo_id", "out_dir"),
     "sync": (),
+    "cache-shipped": (),
 }
 
 
@@ -97,6 +100,10 @@ def run_hub_command(cfg: HubConfig) -> bool:
         print(stage_checkpoint(cfg.checkpoint, cfg.out_dir, cfg.repo_id, _metrics(cfg.metrics)))
     elif cfg.command == "stage-dataset":
         print(stage_dataset(cfg.root, cfg.out_dir, cfg.repo_id))
+    elif cfg.command == "cache-shipped":
+        from lerobot_uncgrasp.hub.shipped import cache_shipped_checkpoints
+
+        print(json.dumps({repo_id: str(folder) for repo_id, folder in cache_shipped_checkpoints().items()}, indent=2))
     elif cfg.command == "sync":
         jobs = [SyncJob("dataset", Path(r), repo, private=cfg.private) for r, repo in cfg.datasets.items()]
         jobs += [SyncJob("checkpoint", Path(c), repo, private=cfg.private) for c, repo in cfg.checkpoints.items()]

@@ -1,0 +1,153 @@
+"""The checkpoints the project ships in the repository, standing in for their Hub repos when the Hub cannot be reached.
+
+`SHIPPED_CHECKPOINTS` is the one table: a Hub repo id -> its folder under `pretrained/` (a LeRobot
+`pretrained_model` folder with its model card). Resolving a policy name (`UncGraspPolicy.from_pretrained`,
+the processors, `--policy.path` of the uncgrasp commands, `uncgrasp-hub pull-checkpoint`) asks the Hub
+first (`transfer.pull_checkpoint`, bounded by `hub.limits`); when the Hub cannot be reached (HF_HUB_OFFLINE=1,
+refused connection, timeout) or has no such repo and the repo id is in the table, the shipped folder is used
+and one log line says so. `lerobot-eval` and the other LeRobot commands read `config.json` through
+huggingface_hub before any uncgrasp code runs; `cache_shipped_checkpoints()` (`uncgrasp-hub cache-shipped`)
+places the shipped folders in huggingface_hub's cache as those repos' cached revision, which huggingface_hub
+itself then serves offline; a Hub that is reachable and holds the repo still wins.
+
+`pretrained/` is found as `data_dir("pretrained")`: the source tree, a wheel's `share/uncgrasp/pretrained`,
+or `UNCGRASP_PRETRAINED_DIR`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import shutil
+from pathlib import Path
+
+from lerobot_uncgrasp.resources import data_dir
+
+logger = logging.getLogger(__name__)
+
+# Hub repo id -> folder under pretrained/. Registering a checkpoint: copy its pretrained_model folder
+# (with README.md from hub_cards/) to pretrained/<folder>/ and give it a line here.
+SHIPPED_CHECKPOINTS: dict[str, str] = {
+    "uncgrasp/offline-mv-n3-48x64": "offline-mv-n3-48x64",  # offline MV ConvSAC, N = 3, 48x64 maps
+}
+
+# A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a
+# load can tell the shipped copy from a real download (and say which it used).
+SHIPPED_MARKER = ".uncgrasp-shipped"
+
+
+class ShippedCheckpointMissing(FileNotFoundError):
+    """A repo id of the table whose folder is not (or not completely) in this installation."""
+
+
+def shipped_dir() -> Path:
+    return data_dir("pretrained")
+
+
+def is_shipped(repo_id: str) -> bool:
+    return str(repo_id) in SHIPPED_CHECKPOINTS
+
+
+def shipped_checkpoint(repo_id: str) -> Path:
+    """The shipped folder of `repo_id` (a checkpoint: config.json and model.safetensors in it)."""
+    from lerobot_uncgrasp.hub.transfer import CHECKPOINT_REQUIRED
+
+    if not is_shipped(repo_id):
+        raise KeyError(f"{repo_id} is not a checkpoint the project ships; shipped: {sorted(SHIPPED_CHECKPOINTS)}")
+    folder = shipped_dir() / SHIPPED_CHECKPOINTS[str(repo_id)]
+    missing = [f for f in CHECKPOINT_REQUIRED if not (folder / f).is_file()]
+    if missing:
+        raise ShippedCheckpointMissing(f"the shipped copy of {repo_id} is missing: no {', '.join(missing)} in {folder}")
+    return folder
+
+
+def use_shipped_checkpoint(repo_id: str, reason: BaseException | str) -> Path:
+    """The shipped folder of `repo_id` in place of its Hub repo (the Hub failed with `reason`), with
+    the one log line that says so; `ShippedCheckpointMissing` naming both when the copy is absent."""
+    try:
+        folder = shipped_checkpoint(repo_id)
+    except ShippedCheckpointMissing as missing:
+        raise ShippedCheckpointMissing(f"{repo_id}: the Hub cannot serve it ({_one_line(reason)}), and {missing}") from (
+            reason if isinstance(reason, BaseException) else None)
+    say_shipped(repo_id, folder, _one_line(reason))
+    return folder
+
+
+_said: set[tuple[str, str]] = set()
+
+
+def say_shipped(repo_id: str, folder: Path, why: str) -> None:
+    """The one log line of a fallback (once per repo id and folder in a process: a command resolves
+    its --policy.path for the config, the weights and the processors)."""
+    if (repo_id, str(folder)) in _said:
+        return
+    _said.add((repo_id, str(folder)))
+    logger.warning("%s: the Hub cannot serve it (%s); using the copy shipped with uncgrasp at %s", repo_id, why, folder)
+
+
+def _one_line(reason: BaseException | str) -> str:
+    """A note added to the error (what went wrong, in words) or the error's first line."""
+    notes = getattr(reason, "__notes__", None)
+    text = notes[-1:] if notes else str(reason).strip().splitlines()
+    return text[0] if text else type(reason).__name__
+
+
+def is_shipped_snapshot(folder: str | Path) -> bool:
+    """Whether `folder` is a shipped copy placed in huggingface_hub's cache by `cache_shipped_checkpoints`."""
+    return (Path(folder) / SHIPPED_MARKER).is_file()
+
+
+def _content_hash(folder: Path) -> str:
+    """A 40-hex id of the folder's files (names and bytes): the cached revision's name."""
+    h = hashlib.sha1()
+    for f in sorted(p for p in folder.iterdir() if p.is_file()):
+        h.update(f.name.encode() + b"\0")
+        with f.open("rb") as stream:
+            for chunk in iter(lambda: stream.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()
+
+
+def cache_shipped_checkpoints(cache_dir: str | Path | None = None) -> dict[str, Path]:
+    """Put each shipped checkpoint into huggingface_hub's cache as the `main` revision of its repo id,
+    where the cache has no `main` revision of it yet (a real download is never replaced). Returns
+    {repo id: cached snapshot folder} for the repos whose cached revision is the shipped copy.
+
+    Offline, huggingface_hub serves a repo's cached `main` revision, so every LeRobot command
+    (`lerobot-eval --policy.path=<repo id>`, `lerobot-train --policy.path=...`) loads the shipped
+    copy without a Hub; online, the Hub's own revision replaces it at the first download."""
+    from huggingface_hub import constants
+
+    cache = Path(cache_dir or constants.HF_HUB_CACHE)
+    cached = {}
+    for repo_id in SHIPPED_CHECKPOINTS:
+        try:
+            src = shipped_checkpoint(repo_id)
+        except ShippedCheckpointMissing as e:
+            logger.info("not cached: %s", e)
+            continue
+        repo_dir = cache / ("models--" + repo_id.replace("/", "--"))
+        ref = repo_dir / "refs" / "main"
+        if ref.is_file():
+            current = repo_dir / "snapshots" / ref.read_text().strip()
+            if is_shipped_snapshot(current):
+                cached[repo_id] = current
+            continue  # the cache already has a revision of this repo: leave huggingface_hub's choice alone
+        revision = _content_hash(src)
+        snapshot = repo_dir / "snapshots" / revision
+        staging = repo_dir / "snapshots" / f".{revision}.partial"
+        if staging.exists():
+            shutil.rmtree(staging)
+        staging.mkdir(parents=True)
+        for f in src.iterdir():
+            if f.is_file():
+                shutil.copyfile(f, staging / f.name)  # bytes only: the shipped files' read-only modes stay behind
+        (staging / SHIPPED_MARKER).write_text(f"{repo_id}: the copy shipped with uncgrasp at {src}\n")
+        if snapshot.exists():
+            shutil.rmtree(snapshot)
+        staging.rename(snapshot)  # a killed run leaves a .partial folder, never a half snapshot
+        ref.parent.mkdir(parents=True, exist_ok=True)
+        ref.write_text(revision)
+        cached[repo_id] = snapshot
+        logger.info("%s: the shipped copy %s is huggingface_hub's cached revision %s", repo_id, src, revision)
+    return cached

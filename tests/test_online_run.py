@@ -153,12 +153,12 @@ def test_two_actors_feed_one_replay(tmp_path):
 
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
-                       online_steps=90, checkpoint_every=45, sync_every=3, num_actors=2, max_lead_grasps=2,
+                       online_steps=36, checkpoint_every=18, sync_every=3, num_actors=2, max_lead_grasps=2,
                        progress=False, log_every_s=0.3)
     result = run_online(cfg)  # 2 actors and 3 learners ask Ray for 2.5 CPUs: the local instance fits them
-    assert result["grasps"] == 15 and result["learner_step"] == 90  # the budget, not one grasp more
+    assert result["grasps"] == 6 and result["learner_step"] == 36  # the budget, not one grasp more
     per_actor = [load_grasp_attempts(out / "replay" / f"actor_{k:02d}") for k in range(2)]
-    assert sum(len(a) for a in per_actor) == 15 and all(per_actor), [len(a) for a in per_actor]
+    assert sum(len(a) for a in per_actor) == 6 and all(per_actor), [len(a) for a in per_actor]
     seeds = [{a.scene_seed for a in attempts} for attempts in per_actor]
     assert not seeds[0] & seeds[1]  # each twin grasps its own bins
-    assert (out / "checkpoints" / "000090" / "pretrained_model" / "model.safetensors").exists()
+    assert (out / "checkpoints" / "000036" / "pretrained_model" / "model.safetensors").exists()

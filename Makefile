@@ -16,8 +16,9 @@ setup:
 demo: setup
 	.venv/bin/python -m lerobot_uncgrasp.demo --output_dir=$(DEMO_DIR)
 
+# Two workers: the suite is mostly single-threaded simulation and small-tensor work, and CI has 2 cores.
 test: setup
-	.venv/bin/python -m pytest tests
+	.venv/bin/python -m pytest tests -n 2 --dist worksteal
 
 bench: setup
 	for b in benchmarks/bench_*.py; do .venv/bin/python $$b || exit 1; done

@@ -1,43 +1,46 @@
-"""The whole loop at small scale on the twin (the README's demo, `make demo`):
+"""The method on the twin in minutes (the README's demo, `make demo`):
 
     uncgrasp-demo --output_dir=outputs/demo [--quick]      (or python -m lerobot_uncgrasp.demo)
 
-1. pretraining data: regular bins rendered by the twin, heuristic labels (`uncgrasp-make-dataset`);
-2. offline training with LeRobot's own trainer (`lerobot-train --config_path=configs/offline_mv.json`);
-3. an online run with epistemic-adaptive UCB on hard bins (`uncgrasp-online`, Ray, N = 3 learners);
-4. evaluation of offline against online on held-out hard scenes, with the oracle and a random
-   grasp as references (`uncgrasp-eval`);
-5. plots and a short Markdown report: <output_dir>/report.md.
+1. the shipped offline policy (`pretrained/`, resolved from its Hub repo id; the shipped copy when
+   the Hub cannot be reached) evaluated on held-out hard bins (`uncgrasp-eval`);
+2. online epistemic-adaptive UCB learning from it on other hard bins (`uncgrasp-online`, Ray, N = 3);
+3. the online checkpoints evaluated on the same held-out bins, beside the heuristic labels, the
+   oracle and a random grasp;
+4. a Markdown report: the table with 95 % confidence intervals, the learning curve, per-class bars,
+   and the reward / uncertainty maps of the same scene before and after online learning.
 
-Every step is skipped when its result is already there, so a rerun resumes. The scale is small
-(a few minutes of training on 2 CPU cores): the demo shows the machinery, not the paper's numbers.
+Every step is skipped when its result is already there, so a rerun resumes. The scale fits a few
+minutes on 2 CPU cores; whether online learning gains beyond the evaluation's noise at that scale
+is measured and said in the report, not assumed.
 """
 
+import json
 import logging
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
-from lerobot_uncgrasp.eval.pipeline import (
-    cached_curve,
-    cached_evaluate,
-    ensure_dataset,
-    run_online_strategy,
-    train_offline,
-    write_comparison,
-)
+from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, run_online_strategy, write_comparison
+from lerobot_uncgrasp.eval.plots import plot_per_class
+from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV
+from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
 logger = logging.getLogger(__name__)
 
+REFERENCES = ("labels", "oracle", "random")
+ONLINE_METHOD = "online epistemic adaptive"
 
-# The scale of the fields left unset (None): the demo's, or with --quick an even smaller run (a
-# smoke test of the whole loop). A value the user gives is kept either way.
+# The scale of the fields left unset (None): the demo's, or with --quick a smoke test of the whole loop.
+# A value the user gives is kept either way. Evaluation scenes come from the twin benchmark's held-out
+# range (docs/results/twin): never used for training or by the tests.
 SCALES = {
-    "demo": {"num_scenes": 12, "offline_steps": 40, "online_steps": 48, "checkpoint_every": 24,
-             "eval_num_objects": 17, "eval_max_attempts": 15},
-    "quick": {"num_scenes": 4, "offline_steps": 4, "online_steps": 12, "checkpoint_every": 6,
-              "eval_num_objects": 8, "eval_max_attempts": 4},
+    "demo": {"online_steps": 60, "checkpoint_every": 30, "eval_scene_seeds": [910001, 910002, 910003, 910004],
+             "eval_num_objects": 10, "eval_max_attempts": 12},
+    "quick": {"online_steps": 12, "checkpoint_every": 6, "eval_scene_seeds": [910001],
+              "eval_num_objects": 4, "eval_max_attempts": 3},
 }
 
 
@@ -45,20 +48,16 @@ SCALES = {
 class DemoConfig:
     output_dir: Path = Path("outputs/demo")
     quick: bool = False  # the quick scale for every field left unset (see SCALES)
-    num_scenes: int | None = None
-    map_height: int = 48
-    map_width: int = 64
-    camera_height: int = 240
-    camera_width: int = 320
-    critic: str = "mv"
-    offline_steps: int | None = None
-    online_steps: int | None = None  # per learner; 48: 8 grasps at 6 steps per grasp
+    policy_path: str = SHIPPED_OFFLINE_MV  # a Hub repo id, a shipped id, or a local pretrained_model folder
+    camera_height: int = 480  # the camera the shipped policy was trained with
+    camera_width: int = 640
+    online_steps: int | None = None  # per learner, at 6 steps per grasp
     checkpoint_every: int | None = None
-    offline_fraction: float = 0.5  # online learner steps on pretraining batches (as uncgrasp-ablate)
-    eval_scene_seeds: list[int] = field(default_factory=lambda: [900_001])
+    online_num_objects: int = 10
+    eval_scene_seeds: list[int] | None = None
     eval_num_objects: int | None = None
     eval_max_attempts: int | None = None
-    references: bool = True  # also evaluate the oracle and a random grasp
+    references: bool = True  # also evaluate the heuristic labels, the oracle and a random grasp
     seed: int = 0
 
     def __post_init__(self):
@@ -66,65 +65,93 @@ class DemoConfig:
         for name, value in SCALES["quick" if self.quick else "demo"].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
+        if self.online_steps < 1 or self.checkpoint_every < 1:
+            raise ValueError(f"online_steps and checkpoint_every must be >= 1, got {self.online_steps}, {self.checkpoint_every}")
+        if not self.eval_scene_seeds:
+            raise ValueError("eval_scene_seeds is empty: the demo needs at least one held-out scene")
+
+
+def _map_shape(policy_dir: Path) -> tuple[int, int]:
+    config = json.loads((policy_dir / "config.json").read_text())
+    return int(config["map_height"]), int(config["map_width"])
+
+
+def _gain_sentence(before: dict, after: dict) -> str:
+    """Whether online learning moved grasp success beyond the evaluation's noise (non-overlapping 95 % CIs)."""
+    b, a = before["grasp_success_rate"], after["grasp_success_rate"]
+    bh, ah = before.get("grasp_success_rate_ci95", float("nan")), after.get("grasp_success_rate_ci95", float("nan"))
+    gain = 100 * (a - b)
+    if math.isnan(bh) or math.isnan(ah):
+        return (f"Online learning changed grasp success by {gain:+.1f} points ({100 * b:.1f} % → {100 * a:.1f} %) on "
+                "one scene: no confidence interval, so no gain can be claimed.")
+    separated = (a - ah) > (b + bh) or (a + ah) < (b - bh)
+    verdict = "beyond the evaluation's noise (the 95 % intervals do not overlap)" if separated else (
+        "within the evaluation's noise (the 95 % intervals overlap): no gain is shown at this scale")
+    return (f"Online learning changed grasp success by {gain:+.1f} points ({100 * b:.1f} ± {100 * bh:.1f} % → "
+            f"{100 * a:.1f} ± {100 * ah:.1f} %), {verdict}.")
 
 
 def run_demo(cfg: DemoConfig) -> Path:
     out = cfg.output_dir
     out.mkdir(parents=True, exist_ok=True)
     timings = {}
-    t = time.time()
-    camera = (cfg.camera_height, cfg.camera_width)
-    dataset = ensure_dataset(out / "pretrain_dataset", "local/uncgrasp_demo_pretrain", cfg.num_scenes,
-                             (cfg.map_height, cfg.map_width), camera, seed=cfg.seed, log_dir=out / "logs")
-    timings["1. pretraining data"] = time.time() - t
-
-    t = time.time()
-    offline_path = train_offline(out / "offline", dataset, "local/uncgrasp_demo_pretrain", cfg.critic, cfg.offline_steps)
-    timings["2. offline training (lerobot-train)"] = time.time() - t
-
-    t = time.time()
+    policy_dir = resolve_pretrained(cfg.policy_path)  # a Hub repo id: its download, or the shipped copy offline
+    map_height, map_width = _map_shape(policy_dir)
     cam = {"camera_height": cfg.camera_height, "camera_width": cfg.camera_width,
-           "map_height": cfg.map_height, "map_width": cfg.map_width}
-    online_env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, **cam)
-    online_dir = out / "online"
-    summary = run_online_strategy(online_dir, offline_path, online_env, "ucb", "epistemic", "cosine",
-                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed,
-                                  offline_fraction=cfg.offline_fraction, offline_dataset_repo_id="local/uncgrasp_demo_pretrain",
-                                  offline_dataset_root=str(dataset) if cfg.offline_fraction > 0 else None)
-    timings["3. online run (uncgrasp-online)"] = time.time() - t
-
-    t = time.time()
+           "map_height": map_height, "map_width": map_width}
     eval_env = UncGraspBinEnvConfig(task="hard", num_objects=cfg.eval_num_objects, max_attempts=cfg.eval_max_attempts, **cam)
     seeds = cfg.eval_scene_seeds
-    finals = {"offline": cached_evaluate(out / "eval" / "offline", str(offline_path), eval_env, seeds, label="offline")}
-    rows = cached_curve(out / "eval" / "online_curve", online_dir, eval_env, seeds, method="online epistemic adaptive")
-    curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
-    finals["online epistemic adaptive"] = curve[-1]
-    if cfg.references:
-        for ref in ("oracle", "random"):
-            finals[ref] = cached_evaluate(out / "eval" / ref, ref, eval_env, seeds, label=ref)
-    timings["4. evaluation (uncgrasp-eval)"] = time.time() - t
 
-    references = {k: finals[k] for k in ("oracle", "random") if k in finals}
-    table = write_comparison(out / "results", finals, {"online epistemic adaptive": curve}, "demo: offline vs online",
+    t = time.time()
+    finals = {"offline": cached_evaluate(out / "eval" / "offline", str(policy_dir), eval_env, seeds, label="offline")}
+    timings["1. shipped policy on held-out bins (uncgrasp-eval)"] = time.time() - t
+
+    t = time.time()
+    online_env = UncGraspBinEnvConfig(task="hard", num_objects=cfg.online_num_objects, **cam)
+    online_dir = out / "online"
+    summary = run_online_strategy(online_dir, policy_dir, online_env, "ucb", "epistemic", "cosine",
+                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed)
+    timings["2. online learning (uncgrasp-online)"] = time.time() - t
+
+    t = time.time()
+    rows = cached_curve(out / "eval" / "online_curve", online_dir, eval_env, seeds, method=ONLINE_METHOD)
+    curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
+    finals[ONLINE_METHOD] = rows[-1]
+    timings["3. online checkpoints on the same bins (uncgrasp-eval)"] = time.time() - t
+
+    t = time.time()
+    if cfg.references:
+        for ref in REFERENCES:
+            finals[ref] = cached_evaluate(out / "eval" / ref, ref, eval_env, seeds, label=ref)
+    timings["4. references: labels, oracle, random"] = time.time() - t
+
+    references = {k: finals[k] for k in REFERENCES if k in finals}
+    table = write_comparison(out / "results", finals, {ONLINE_METHOD: curve}, "demo: offline vs online",
                              references=references)
-    maps = sorted((out / "eval").rglob("maps/*.png"))
+    per_class = {m: r["per_class"] for m, r in finals.items() if r.get("per_class")}
+    if per_class:
+        plot_per_class(out / "results" / "per_class.png", per_class, title="per class, held-out hard bins")
+    last_step = rows[-1]["step"]
+    before_maps = sorted((out / "eval" / "offline" / "maps").glob("*.png"))[:1]
+    after_maps = sorted((out / "eval" / "online_curve" / f"step_{last_step:06d}" / "maps").glob("*.png"))[:1]
     lines = [
-        "# uncgrasp demo: offline pretraining, online epistemic-adaptive UCB, evaluation", "",
-        f"Pretraining: {cfg.num_scenes} regular scenes on a {cfg.map_height}x{cfg.map_width} grid; "
-        f"{cfg.offline_steps} offline steps of `lerobot-train` ({cfg.critic.upper()} critic, N = 3).",
-        f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of 10-17 objects, "
-        f"{100 * cfg.offline_fraction:g} % of them on pretraining batches "
-        f"({summary.get('grasps', '?')} grasps, {summary.get('grasps_per_minute', float('nan')):.1f} grasps/min, "
-        f"achieved ratio {summary.get('achieved_ratio', float('nan')):.2f}, online success rate while exploring "
-        f"{100 * summary.get('grasp_success_rate', float('nan')):.0f} %).",
-        f"Evaluation: scene seed(s) {seeds}, {cfg.eval_num_objects} hard objects, {cfg.eval_max_attempts} attempts, greedy.",
-        "", "This is a small-scale run on a CPU: it shows the whole loop working, not the paper's results "
-        "(see `uncgrasp-ablate` for those experiments).", "",
+        "# uncgrasp demo: the shipped offline policy, online epistemic-adaptive UCB, evaluation", "",
+        f"Policy: `{cfg.policy_path}` (offline MV ConvSAC, N = 3, {map_height}×{map_width} maps; loaded from `{policy_dir}`).",
+        f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of {cfg.online_num_objects} "
+        f"objects ({summary.get('grasps', '?')} grasps, {summary.get('grasps_per_minute', float('nan')):.1f} grasps/min, "
+        f"success while exploring {100 * summary.get('grasp_success_rate', float('nan')):.0f} %).",
+        f"Evaluation: held-out scene seeds {seeds}, {cfg.eval_num_objects} hard objects, {cfg.eval_max_attempts} attempts, "
+        f"greedy, {cfg.camera_width}×{cfg.camera_height} camera. Rates are means over scenes with 95 % confidence "
+        "half-widths (Student t).", "",
+        _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
+        "The paper's gain needs 3000 online steps per agent (`uncgrasp-ablate`, docs/results/); this demo runs "
+        f"{cfg.online_steps}.", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
-        "## Maps (reward map and normalised uncertainty maps)", "",
-        *[f"![{p.stem}]({p.relative_to(out)})" for p in maps[:4]], "",
+        *(["![per class](results/per_class.png)", ""] if per_class else []),
+        "## Reward map and normalised uncertainty maps, the same scene before and after online learning", "",
+        *[f"before: ![before]({p.relative_to(out)})" for p in before_maps], "",
+        *[f"after {last_step} steps: ![after]({p.relative_to(out)})" for p in after_maps], "",
         "## Time per step (s)", "",
         "| step | seconds |", "|---|---|", *[f"| {k} | {v:.0f} |" for k, v in timings.items()], "",
     ]

@@ -154,11 +154,13 @@ def test_ablate_and_demo_keep_typed_flags_at_either_scale(capsys):
     paper = parsed(AblateConfig, ["--online_steps=48"])
     assert (paper.online_steps, paper.offline_steps, paper.map_height) == (48, 4000, None)
     demo = parsed(DemoConfig, ["--quick=true", "--online_steps=48", "--eval_max_attempts=15"])
-    assert (demo.online_steps, demo.eval_max_attempts, demo.offline_steps) == (48, 15, 4)
+    assert (demo.online_steps, demo.eval_max_attempts, demo.checkpoint_every) == (48, 15, 6)
     assert exit_code(ablate_main, ["--experiment=everything"]) == 2
     assert "experiment must be one of" in capsys.readouterr().err
     assert exit_code(ablate_main, ["--map_height=48"]) == 2  # no width
     assert exit_code(demo_main, ["--online_steps=many"]) != 0
+    assert exit_code(demo_main, ["--eval_scene_seeds=[]"]) == 2
+    assert "eval_scene_seeds is empty" in capsys.readouterr().err
 
 
 # -- uncgrasp-make-dataset --------------------------------------------------------------------------

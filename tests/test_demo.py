@@ -1,4 +1,5 @@
-"""The README's demo (`make demo`) end to end at its --quick scale: every stage really runs."""
+"""The README's demo (`make demo`) end to end at its --quick scale, from the shipped checkpoint:
+every stage really runs (evaluation, online learning on Ray, the references, the report)."""
 
 import json
 
@@ -7,18 +8,25 @@ import pytest
 pytestmark = pytest.mark.timeout(900)
 
 
-def test_quick_demo_runs_the_whole_loop_and_writes_its_report(tmp_path):
-    from lerobot_uncgrasp.demo import DemoConfig, run_demo
+def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_report(tmp_path, caplog):
+    from lerobot_uncgrasp.demo import ONLINE_METHOD, DemoConfig, run_demo
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV
 
-    report = run_demo(DemoConfig(output_dir=tmp_path / "demo", quick=True))
+    cfg = DemoConfig(output_dir=tmp_path / "demo", quick=True, camera_height=120, camera_width=160)
+    assert cfg.policy_path == SHIPPED_OFFLINE_MV
+    with caplog.at_level("INFO"):
+        report = run_demo(cfg)
+    assert "shipped" in caplog.text  # HF_HUB_OFFLINE=1 in the tests: the shipped copy, and it says so
     text = report.read_text()
-    for method in ("offline", "online epistemic adaptive", "oracle", "random"):
+    for method in ("offline", ONLINE_METHOD, "labels", "oracle", "random"):
         assert f"| {method} |" in text, method
+    assert "Online learning changed grasp success by" in text
     results = json.loads((tmp_path / "demo" / "results" / "results.json").read_text())
-    oracle = results["final"]["oracle"]
-    assert 0.0 <= results["final"]["online epistemic adaptive"]["grasp_success_rate"] <= 1.0
-    assert oracle["attempts"] > 0 and oracle["grasp_success_rate"] > 0.5  # the reference really grasps
-    assert (tmp_path / "demo" / "results" / "curves.png").exists()
+    final = results["final"]
+    assert 0.0 <= final[ONLINE_METHOD]["grasp_success_rate"] <= 1.0
+    assert final["oracle"]["attempts"] > 0 and final["oracle"]["grasp_success_rate"] > 0.5  # the reference grasps
+    for png in ("curves.png", "final.png", "per_class.png"):
+        assert (tmp_path / "demo" / "results" / png).exists(), png
+    assert "before: ![before](eval/offline/maps/" in text and "after 12 steps: ![after](eval/online_curve/" in text
     online = tmp_path / "demo" / "online"
     assert (online / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
-    assert "50 % of them on pretraining batches" in text

@@ -166,7 +166,7 @@ class Experiment:
                  f"{len(c.eval_scene_seeds)} scene(s) of {c.eval_num_objects} {c.online_task} objects, "
                  f"{c.eval_max_attempts} attempts, repeats {c.eval_repeats}, greedy policies.",
                  f"Seeds: evaluation scenes {c.eval_scene_seeds}; pretraining seed {c.seed}; training scenes from 10000.",
-                 "", "Rates in %, mean ± std over scenes x repeats.", ""]
+                 "", "Rates in %, mean ± 95 % confidence half-width (Student t) over scenes x repeats.", ""]
         for heading, body in sections:
             lines += [f"## {heading}", "", body, ""]
         cli = (" ".join(sys.argv[1:]) if Path(sys.argv[0]).name in ("uncgrasp-ablate", "uncgrasp_ablate.py")
@@ -205,8 +205,8 @@ def run_data(exp: Experiment) -> list[tuple[str, str]]:
     from lerobot_uncgrasp.eval.pipeline import markdown_table
 
     table = markdown_table(rows, [("step", "online steps"), ("grasp_success_rate", "grasp success %"),
-                                  ("grasp_success_rate_std", "± std"), ("clearing_rate", "clearing %"),
-                                  ("clearing_rate_std", "± std"), ("attempts", "attempts")])
+                                  ("grasp_success_rate_ci95", "± 95 % CI"), ("clearing_rate", "clearing %"),
+                                  ("clearing_rate_ci95", "± 95 % CI"), ("attempts", "attempts")])
     return [(f"{critic.upper()} epistemic adaptive over online steps", table + "\n\n![curves](curves.png)")]
 
 

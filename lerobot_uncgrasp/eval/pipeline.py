@@ -143,7 +143,7 @@ def markdown_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
     """rows of dicts -> a Markdown table; columns = [(key, header)]; floats as percentages where in [0, 1]."""
     def fmt(key, v):
         if isinstance(v, float):
-            if key.endswith("_std") or key.endswith("rate"):
+            if key.endswith(("_std", "_ci95", "rate")):
                 return f"{100 * v:.1f}"
             return f"{v:.3g}"
         return str(v)
@@ -157,9 +157,9 @@ def markdown_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
 RESULT_COLUMNS = [
     ("method", "method"),
     ("grasp_success_rate", "grasp success %"),
-    ("grasp_success_rate_std", "± std"),
+    ("grasp_success_rate_ci95", "± 95 % CI"),
     ("clearing_rate", "clearing %"),
-    ("clearing_rate_std", "± std"),
+    ("clearing_rate_ci95", "± 95 % CI"),
     ("attempts", "attempts"),
     ("successes", "successes"),
     ("objects_removed", "removed"),

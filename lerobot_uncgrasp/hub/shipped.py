@@ -27,8 +27,9 @@ logger = logging.getLogger(__name__)
 
 # Hub repo id -> folder under pretrained/. Registering a checkpoint: copy its pretrained_model folder
 # (with README.md from hub_cards/) to pretrained/<folder>/ and give it a line here.
+SHIPPED_OFFLINE_MV = "uncgrasp/offline-mv-n3-48x64"  # offline MV ConvSAC, N = 3, 48x64 maps (the demo's start)
 SHIPPED_CHECKPOINTS: dict[str, str] = {
-    "uncgrasp/offline-mv-n3-48x64": "offline-mv-n3-48x64",  # offline MV ConvSAC, N = 3, 48x64 maps
+    SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a
@@ -110,7 +111,8 @@ def _content_hash(folder: Path) -> str:
 
 def cache_shipped_checkpoints(cache_dir: str | Path | None = None) -> dict[str, Path]:
     """Put each shipped checkpoint into huggingface_hub's cache as the `main` revision of its repo id,
-    where the cache has no `main` revision of it yet (a real download is never replaced). Returns
+    where the cache has no `main` revision of it yet or an older shipped one (a revision downloaded
+    from the Hub is never replaced). Returns
     {repo id: cached snapshot folder} for the repos whose cached revision is the shipped copy.
 
     Offline, huggingface_hub serves a repo's cached `main` revision, so every LeRobot command
@@ -128,14 +130,17 @@ def cache_shipped_checkpoints(cache_dir: str | Path | None = None) -> dict[str, 
             continue
         repo_dir = cache / ("models--" + repo_id.replace("/", "--"))
         ref = repo_dir / "refs" / "main"
-        if ref.is_file():
-            current = repo_dir / "snapshots" / ref.read_text().strip()
-            if is_shipped_snapshot(current):
-                cached[repo_id] = current
-            continue  # the cache already has a revision of this repo: leave huggingface_hub's choice alone
         revision = _content_hash(src)
         snapshot = repo_dir / "snapshots" / revision
-        staging = repo_dir / "snapshots" / f".{revision}.partial"
+        if ref.is_file():
+            current = repo_dir / "snapshots" / ref.read_text().strip()
+            if not is_shipped_snapshot(current):
+                continue  # a revision downloaded from the Hub: leave huggingface_hub's choice alone
+            if current == snapshot:
+                cached[repo_id] = current
+                continue
+            # An older shipped copy (the checkpoint in pretrained/ changed since): replaced below.
+        staging = repo_dir / f".shipped-{revision}.partial"
         if staging.exists():
             shutil.rmtree(staging)
         staging.mkdir(parents=True)
@@ -147,7 +152,10 @@ def cache_shipped_checkpoints(cache_dir: str | Path | None = None) -> dict[str, 
             shutil.rmtree(snapshot)
         staging.rename(snapshot)  # a killed run leaves a .partial folder, never a half snapshot
         ref.parent.mkdir(parents=True, exist_ok=True)
+        previous = repo_dir / "snapshots" / ref.read_text().strip() if ref.is_file() else None
         ref.write_text(revision)
+        if previous is not None and previous != snapshot and is_shipped_snapshot(previous):
+            shutil.rmtree(previous)
         cached[repo_id] = snapshot
         logger.info("%s: the shipped copy %s is huggingface_hub's cached revision %s", repo_id, src, revision)
     return cached

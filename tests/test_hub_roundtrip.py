@@ -306,8 +306,18 @@ def test_cached_shipped_copies_serve_lerobots_own_loading_offline(shipped, hf_ca
     assert same_weights(policy, UncGraspPolicy.from_pretrained(str(shipped)))
     lines = fallback_lines(caplog, SHIPPED_ID)
     assert len(lines) == 1 and str(snapshot) in lines[0]
+    repo_dir = hf_cache / f"models--{SHIPPED_ID.replace('/', '--')}"
     assert exit_code(main, ["cache-shipped"]) == 0
-    assert list(hf_cache.glob(f"models--{SHIPPED_ID.replace('/', '--')}/snapshots/*")) == [snapshot]
+    assert list(repo_dir.glob("snapshots/*")) == [snapshot]  # unchanged copy: nothing rewritten
+    (shipped / "README.md").write_text("---\nlibrary_name: lerobot\n---\n# retrained\n")  # a new shipped version
+    assert exit_code(main, ["cache-shipped"]) == 0
+    (newer,) = repo_dir.glob("snapshots/*")
+    assert newer != snapshot and "retrained" in (newer / "README.md").read_text()
+    downloaded = repo_dir / "snapshots" / ("f" * 40)  # a revision huggingface_hub downloaded from a Hub
+    downloaded.mkdir()
+    (repo_dir / "refs" / "main").write_text("f" * 40)
+    assert exit_code(main, ["cache-shipped"]) == 0
+    assert (repo_dir / "refs" / "main").read_text() == "f" * 40 and newer.is_dir()
 
 
 # ----------------------------------------------------------------------------- the real table

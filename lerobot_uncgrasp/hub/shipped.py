@@ -150,6 +150,7 @@ def cache_shipped_checkpoints(cache_dir: str | Path | None = None) -> dict[str, 
         (staging / SHIPPED_MARKER).write_text(f"{repo_id}: the copy shipped with uncgrasp at {src}\n")
         if snapshot.exists():
             shutil.rmtree(snapshot)
+        snapshot.parent.mkdir(exist_ok=True)
         staging.rename(snapshot)  # a killed run leaves a .partial folder, never a half snapshot
         ref.parent.mkdir(parents=True, exist_ok=True)
         previous = repo_dir / "snapshots" / ref.read_text().strip() if ref.is_file() else None

@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import socket
 import stat
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -168,18 +165,17 @@ def test_lerobot_dataset_loads_a_grasp_dataset_pushed_to_the_stand_in(hub, tmp_p
 
 
 def test_lerobot_eval_runs_a_policy_repo_id_from_the_stand_in(hub, tmp_path):
-    """`lerobot-eval` the console script, in its own process (HF_ENDPOINT is read at import), on the
-    twin env `uncgrasp_bin`: LeRobot reads config.json from the stand-in, our policy and processor
-    loaders take the rest of the repo from it."""
+    """`lerobot-eval`'s console-script entry (`lerobot.scripts.lerobot_eval.main`, in this process, so the
+    stand-in is huggingface_hub's endpoint as HF_ENDPOINT would make it) on the twin env `uncgrasp_bin`:
+    LeRobot downloads config.json from the stand-in, our policy and processor loaders the rest of the repo."""
+    from lerobot.scripts.lerobot_eval import main
+
     push_tiny_checkpoint(hub, tmp_path, "user/eval-policy")
     out = tmp_path / "eval"
-    cmd = [str(Path(sys.executable).with_name("lerobot-eval")), "--policy.path=user/eval-policy", "--policy.device=cpu",
-           "--env.type=uncgrasp_bin", *[f"--env.{k}={v}" for k, v in TINY_ENV.items()],
-           "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={out}"]
-    env = {**os.environ, "HF_HUB_OFFLINE": "0", "HF_ENDPOINT": hub.endpoint, "HF_HOME": str(tmp_path / "hf_home"),
-           "HF_TOKEN": "hf_standin_token", "MUJOCO_GL": "egl"}
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    args = ["--policy.path=user/eval-policy", "--policy.device=cpu", "--env.type=uncgrasp_bin",
+            *[f"--env.{k}={v}" for k, v in TINY_ENV.items()], "--eval.n_episodes=1", "--eval.batch_size=1",
+            f"--output_dir={out}"]
+    assert exit_code(main, args) == 0
     assert "pc_success" in json.dumps(json.loads((out / "eval_info.json").read_text()))
     assert "GET /user/eval-policy/resolve/main/config.json" in hub.requests  # LeRobot's own config download
     assert any(r.startswith("GET /api/models/user/eval-policy/revision/") for r in hub.requests)  # our snapshot

@@ -275,6 +275,23 @@ def test_uncgrasp_eval_runs_the_shipped_repo_id_offline(shipped, hf_cache, tmp_p
     assert len(lines) == 1 and SHIPPED_ID in lines[0] and str(shipped) in lines[0]
 
 
+def test_uncgrasp_online_and_hub_pull_take_the_shipped_repo_id_offline(shipped, hf_cache, tmp_path, capsys):
+    """`uncgrasp-online --policy.path=<shipped id>` (its config, as its entry receives it: the typed policy
+    flags over the shipped checkpoint's config, `pretrained_path` the local folder its learners and
+    processors load from) and `uncgrasp-hub pull-checkpoint`, offline."""
+    from test_cli import parsed
+
+    from lerobot_uncgrasp.online.config import OnlineConfig
+    from lerobot_uncgrasp.scripts.uncgrasp_hub import main
+
+    cfg = parsed(OnlineConfig, [f"--policy.path={SHIPPED_ID}", "--policy.ucb_schedule=cosine", f"--output_dir={tmp_path}",
+                                "--env.type=uncgrasp_bin", f"--env.map_height={H}", f"--env.map_width={W}"])
+    assert Path(cfg.policy.pretrained_path) == shipped and cfg.policy.ucb_schedule == "cosine"
+    assert (cfg.policy.map_height, cfg.policy.map_width) == (H, W)
+    assert exit_code(main, ["pull-checkpoint", f"--repo_id={SHIPPED_ID}"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == str(shipped)
+
+
 def test_cached_shipped_copies_serve_lerobots_own_loading_offline(shipped, hf_cache, caplog):
     """What `lerobot-eval --policy.path=<shipped id>` does before any uncgrasp code runs (LeRobot's
     `PreTrainedConfig.from_pretrained`, then `make_policy` and `make_pre_post_processors`), offline,

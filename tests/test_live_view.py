@@ -110,7 +110,10 @@ def test_an_online_actor_logs_its_grasps_to_its_own_file(tmp_path):
     actor = GraspActor(actor_id=1, policy_cfg=UncGraspConfig(**SMALL), init_path=None, env_cfg=env, replay=None,
                        params=None, policy_step=7, live_view=target)
     actor.env.reset(seed=3)
-    action, _ = actor._decide(actor.env.unwrapped.last_maps, seq=4)
+    maps = actor.env.unwrapped.last_maps
+    action, _ = actor._decide(maps, seq=4)
+    batch = actor.preprocessor(maps.to_policy_batch())
+    expected_q = actor.policy.predict_maps(batch)["q"][0].numpy()
     success, *_ = attempt_grasp(actor.env, action)
     actor.live_view.log_outcome(success)
     assert actor.live_view.close() == tmp_path / "live.actor1.rrd"
@@ -118,6 +121,11 @@ def test_an_online_actor_logs_its_grasps_to_its_own_file(tmp_path):
     assert {"/actor1/maps/reward", "/actor1/maps/uncertainty/epistemic", "/actor1/success_rate/running"} <= set(chunks)
     reward = chunks["/actor1/maps/reward"][0].to_record_batch()
     assert reward.column("grasp").to_pylist() == [4] and reward.column("policy_step").to_pylist() == [7]
+    buffer = reward.column("DepthImage:buffer").to_pylist()[0]  # the row's one image, as bytes
+    shown = np.asarray(buffer, dtype=np.uint8).reshape(-1).view(np.float32).reshape(H, W)
+    valid = batch["observation.valid_mask"][0, 0].numpy() > 0.5
+    assert valid.any() and not shown[~valid].any()  # no depth: no data
+    np.testing.assert_allclose(shown[valid], expected_q[valid], rtol=1e-5)  # the Q map the grasp was chosen on
 
 
 def test_without_a_screen_the_view_is_saved_where_the_log_says(tmp_path, monkeypatch, caplog):

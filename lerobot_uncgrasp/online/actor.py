@@ -116,7 +116,7 @@ class GraspActor:
             return None, sel
         action = np.asarray(self.postprocessor(action), dtype=np.float32).reshape(-1)[:5]
         if self.live_view is not None:
-            self.live_view.log_decision(self.policy, batch, sel, action, step=seq, policy_step=self.policy_step)
+            self.live_view.log_decision(self.policy, maps, sel, action, step=seq, policy_step=self.policy_step)
         return action, sel
 
     def run(self) -> dict:

@@ -94,6 +94,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         self.explore = False
         self.online_step = 0
         self.last_selection: dict | None = None
+        # The (B, H, W) maps the last select_action ranked on (q, q_ucb, v_*): references, kept for live views.
+        self.last_maps: dict[str, Tensor] = {}
         self._excluded: dict[int, set[tuple[int, int]]] = {}  # batch sample -> pixels refused this episode
 
     # ---------------------------------------------------------------- loading
@@ -256,6 +258,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         and none of its grasps is trusted."""
         explore = self.explore if explore is None else bool(explore)
         maps, internals = self._predict(batch)
+        self.last_maps = {k: maps[k] for k in ("q", "q_ucb", "v_epistemic", "v_aleatoric", "v_total")}
         action_map, q_map, delta = maps["action_map"], maps["q"], 0.0
         if not explore:
             score = q_map

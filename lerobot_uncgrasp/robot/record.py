@@ -49,7 +49,7 @@ from tqdm import tqdm
 import lerobot_uncgrasp.robot.config  # noqa: F401  (registers the cell robots with draccus)
 from lerobot_uncgrasp.cell.grasp import GraspRefused
 from lerobot_uncgrasp.hub.cards import CELL_METADATA
-from lerobot_uncgrasp.robot.observation import observation_to_maps, observation_to_policy_batch
+from lerobot_uncgrasp.robot.observation import observation_to_maps
 
 logger = logging.getLogger(__name__)
 
@@ -252,9 +252,9 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     break
                 if hasattr(policy, "set_online_step"):
                     policy.set_online_step(step0 + stats["attempts"])
-                batch = pre(observation_to_policy_batch(obs))
+                maps = observation_to_maps(obs)
                 with torch.no_grad():
-                    action = policy.select_action(batch, explore=explore)
+                    action = policy.select_action(pre(maps.to_policy_batch()), explore=explore)
                 sel = dict(policy.last_selection or {})
                 if bool(_scalar(sel.get("no_grasp"), 0.0)):
                     reason = (sel.get("reason") or [""])[0]
@@ -262,7 +262,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                     break
                 action = np.asarray(post(action), dtype=np.float32).reshape(-1)[:5]
                 if live is not None:
-                    live.log_decision(policy, batch, sel, action, step=step0 + stats["attempts"])
+                    live.log_decision(policy, maps, sel, action, step=step0 + stats["attempts"])
                 error = False
                 try:
                     robot.send_action(action)
@@ -286,7 +286,7 @@ def record_grasps(cfg: RecordGraspsConfig, robot=None, policy=None, keys: KeySou
                 pixel = np.asarray(torch.as_tensor(pixel).reshape(-1)[:2].cpu(), dtype=np.int64) if pixel is not None else np.zeros(2, np.int64)
                 raw_color, raw_depth = (obs.get("observation.images.camera_color"), obs.get("observation.camera_depth")) if with_frames else (None, None)
                 writer.add_attempt(GraspAttempt(
-                    maps=observation_to_maps(obs), action=action, success=success, pixel=pixel,
+                    maps=maps, action=action, success=success, pixel=pixel,
                     q=_scalar(sel.get("q")), uncertainty=_scalar(sel.get("uncertainty")), ucb_ratio=_scalar(sel.get("delta"), 0.0),
                     explore=explore, policy_step=step0 + stats["attempts"], error=error, objects_remaining=remaining, done=last,
                     scene_seed=seed, raw_color=raw_color, raw_depth=raw_depth, task=policy.config.exploration_name(explore),

@@ -47,7 +47,7 @@ import numpy as np
 import torch
 
 from lerobot_uncgrasp.cell.workspace import approach_from_angles, tilt_of
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK
+from lerobot_uncgrasp.perception.topdown import TopDownMaps
 from lerobot_uncgrasp.policy.uncertainty import UNCERTAINTY_KINDS
 
 logger = logging.getLogger(__name__)
@@ -156,7 +156,7 @@ def _first(value, default: float = float("nan")) -> float:
 class LiveView:
     """One process's live view: `log_decision` when the policy has chosen a grasp (before it runs, so a
     real cell's 10-20 s grasp shows what it is trying), `log_outcome` when its result is known, `close`
-    at the end. Costs one extra inference per grasp (`predict_maps`, the maps `select_action` ranked)."""
+    at the end. The reward and uncertainty maps are the ones `select_action` ranked (`policy.last_maps`)."""
 
     def __init__(self, target: LiveViewTarget):
         rr = import_rerun()
@@ -184,8 +184,8 @@ class LiveView:
         if policy_step is not None:
             self.recording.set_time("policy_step", sequence=int(policy_step))
 
-    def _scalar_map(self, values: torch.Tensor, valid: np.ndarray, colormap: str, value_range=None):
-        arr = values.detach().float().cpu().numpy()
+    def _scalar_map(self, values, valid: np.ndarray, colormap: str, value_range=None):
+        arr = values.detach().float().cpu().numpy() if isinstance(values, torch.Tensor) else np.asarray(values, np.float32)
         keep = valid & np.isfinite(arr)
         arr = np.where(keep, arr, 0.0).astype(np.float32)
         if value_range is None:
@@ -193,18 +193,16 @@ class LiveView:
             value_range = (lo, hi if hi > lo else lo + 1e-6)
         return self.rr.DepthImage(arr, meter=1.0, colormap=colormap, depth_range=value_range)
 
-    def log_decision(self, policy, batch: dict, selection: dict, action, step: int, policy_step: int | None = None) -> None:
-        """The maps of `batch` (the preprocessed policy batch `select_action` got), the policy's reward
-        and uncertainty maps on them, and the grasp it chose (`selection` = its `last_selection`,
-        `action` = x, y, z, alpha, beta)."""
+    def log_decision(self, policy, seen: TopDownMaps, selection: dict, action, step: int,
+                     policy_step: int | None = None) -> None:
+        """Right after `policy.select_action` on the maps `seen`: those maps, the policy's reward and
+        uncertainty maps on them (its `last_maps`, the ones it ranked: no second inference) and the
+        grasp it chose (`selection` = its `last_selection`, `action` = x, y, z, alpha, beta)."""
         rr = self.rr
-        # The maps select_action just ranked: same weights, same UCB delta, no randomness (inference only).
-        maps = policy.predict_maps(batch) if hasattr(policy, "predict_maps") else {}
+        maps = getattr(policy, "last_maps", None) or {}
         self._set_time(step, policy_step)
-        valid = batch[OBS_MASK][0, 0].detach().cpu().numpy() > 0.5
-        color = batch[OBS_COLOR][0].detach().float().clamp(0, 1).mul(255).round().to(torch.uint8)
-        images = {"color": rr.Image(color.permute(1, 2, 0).cpu().numpy()),
-                  "height": self._scalar_map(batch[OBS_HEIGHT][0, 0], valid, "viridis")}
+        valid = np.asarray(seen.mask, dtype=bool)
+        images = {"color": rr.Image(seen.color), "height": self._scalar_map(seen.height, valid, "viridis")}
         delta = _first(selection.get("delta"), 0.0)
         if "q" in maps:
             images["reward"] = self._scalar_map(maps["q"][0], valid, "turbo", (0.0, 1.0))

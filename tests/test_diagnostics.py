@@ -79,7 +79,7 @@ def test_ucb_scale_std_is_the_square_root_and_a_bad_scale_is_refused():
 
 # ---------------------------------------------------------------- the policy reports them
 def test_greedy_decisions_report_no_change_and_exploring_ones_the_bonus():
-    policy = UncGraspPolicy(UncGraspConfig(**SMALL, ucb_ratio=1e6)).eval()  # delta so large UCB follows V alone
+    policy = UncGraspPolicy(UncGraspConfig(**SMALL, ucb_ratio=1e6, ucb_scale="variance")).eval()  # UCB follows V alone
     batch = maps_batch()
     policy.select_action(batch, explore=False)
     greedy = diagnostics_row(policy.last_selection["diagnostics"])

@@ -23,7 +23,7 @@ from lerobot_uncgrasp.constants import (
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
 from lerobot_uncgrasp.policy.nets import squash_tilt
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
-from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb_delta
+from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb_bonus_map, ucb_delta
 
 H, W = 24, 32  # square cells on the default 0.40 x 0.30 m workspace
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
@@ -138,7 +138,7 @@ def test_predict_maps_shapes_and_formulas(critic):
         expected = qr_uncertainty(maps["member_quantiles"])
     for key, value in expected.items():
         torch.testing.assert_close(maps[key], value)
-    torch.testing.assert_close(maps["q_ucb"], maps["q"] + policy.ucb_delta * maps["v_epistemic"])
+    torch.testing.assert_close(maps["q_ucb"], maps["q"] + policy.ucb_delta * ucb_bonus_map(maps["v_epistemic"], policy.config.ucb_scale))
     assert maps["action_map"].abs().max() <= policy.config.max_tilt
     # Agents start from different initialisations, so they disagree.
     assert maps["v_epistemic"].mean() > 0

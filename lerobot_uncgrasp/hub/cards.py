@@ -16,7 +16,7 @@ DATASET_CARD = CARDS_DIR / "dataset_card.md"
 
 # Policy config fields that describe the uncertainty and exploration settings, when present.
 UNCERTAINTY_KEYS = (
-    "critic", "ensemble_size", "num_quantiles", "exploration", "uncertainty", "ucb_ratio", "ucb_schedule",
+    "critic", "ensemble_size", "num_quantiles", "exploration", "uncertainty", "ucb_ratio", "ucb_scale", "ucb_schedule",
     "ucb_schedule_steps", "temperature_init", "learn_temperature", "bootstrap", "bootstrap_prob",
     # other spellings, for checkpoints of other versions
     "num_agents", "critic_type", "uncertainty_kind", "strategy", "ucb_delta", "delta", "delta_schedule",

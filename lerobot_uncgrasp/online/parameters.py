@@ -58,7 +58,12 @@ class ParameterBuffer:
         return {"version": self.version, "steps": dict(self.steps), "infos": dict(self.infos)}
 
 
-def make_parameter_buffer_actor(num_agents: int):
+def make_parameter_buffer_actor(num_agents: int, node_id: str | None = None):
+    """A restartable Ray actor, on node `node_id` when given (the driver's: a restart there would
+    lose the weights and snapshots it holds, so it should not die with another node)."""
     import ray
 
-    return ray.remote(max_restarts=-1, max_task_retries=-1, num_cpus=0)(ParameterBuffer).remote(num_agents)
+    from lerobot_uncgrasp.online.replay import on_node
+
+    options = {"scheduling_strategy": on_node(node_id)} if node_id else {}
+    return ray.remote(max_restarts=-1, max_task_retries=-1, num_cpus=0)(ParameterBuffer).options(**options).remote(num_agents)

@@ -1,6 +1,6 @@
 """Probe: bad inputs and kills a robot cell must survive, each classified by what happened.
 
-    .venv/bin/python benchmarks/probe_safety.py [--out /tmp/probe] [--skip_kills] [--only=policy,checkpoint,hub,config,kills]
+    .venv/bin/python benchmarks/probe_safety.py [--out /tmp/probe] [--skip_kills] [--only=policy,checkpoint,hub,config,kills,cluster]
 
 Not run in CI (minutes: every CLI case is a fresh process, the kill cases record on the twin).
 The inputs differ from the tests' (other layers poisoned, other heights, other bytes cut, other
@@ -40,6 +40,9 @@ ENV = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl", OMP_NUM_THREADS="1")
 H, W = 24, 32
 SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
 RESULTS: list[dict] = []
+# A refusal costs a fresh process (its imports): minutes on a loaded 2-core machine, so a case is a
+# hang only past this (a refused --map_height took 148 s wall, 9 s CPU, at load 13).
+CLI_LIMIT_S = 300
 
 
 def record(case: str, outcome: str, detail: str = "") -> None:
@@ -285,12 +288,12 @@ def hub_cases(out: Path) -> None:
 def config_cases(out: Path) -> None:
     md = "lerobot_uncgrasp.scripts.uncgrasp_make_dataset"
     base = [f"--root={out / 'ds_bad'}", "--camera_width=160", "--camera_height=120"]
-    run_cli("make-dataset --num_scenes=0", [md, "--num_scenes=0", *base], 120, must="num_scenes")
-    run_cli("make-dataset --map_height=0 --map_width=0", [md, "--num_scenes=1", "--map_height=0", "--map_width=0", *base], 120,
+    run_cli("make-dataset --num_scenes=0", [md, "--num_scenes=0", *base], CLI_LIMIT_S, must="num_scenes")
+    run_cli("make-dataset --map_height=0 --map_width=0", [md, "--num_scenes=1", "--map_height=0", "--map_width=0", *base], CLI_LIMIT_S,
             must="positive")
-    run_cli("make-dataset --camera_height=0", [md, "--num_scenes=1", f"--root={out / 'ds_bad'}", "--camera_height=0"], 120,
+    run_cli("make-dataset --camera_height=0", [md, "--num_scenes=1", f"--root={out / 'ds_bad'}", "--camera_height=0"], CLI_LIMIT_S,
             must="positive")
-    run_cli("make-dataset --map_height=48 only", [md, "--num_scenes=1", "--map_height=48", *base], 120, must="both")
+    run_cli("make-dataset --map_height=48 only", [md, "--num_scenes=1", "--map_height=48", *base], CLI_LIMIT_S, must="both")
     leftover = [p for p in out.glob("ds_bad*") if p.exists()]
     record("refused make-dataset runs leave nothing behind", "silent" if leftover else "ok", str(leftover))
 
@@ -379,6 +382,37 @@ def kill_cases(out: Path) -> None:
            f"killed={killed} rc={rerun.returncode} grasps={len(attempts)}/4 duplicated={dup}")
 
 
+def cluster_cases(out: Path) -> None:
+    """The online run on a two-node Ray cluster on loopback, the worker node (with the grasp actor)
+    SIGKILLed mid-run and replaced: the budget's attempts, each once (tests/test_ray_cluster.py's run)."""
+    import shutil
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from test_ray_cluster import distinct_attempts, kill_worker_node_mid_run
+
+    from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
+
+    case, budget = "uncgrasp-online on 2 Ray nodes, worker node kill -9 mid-run, node replaced", 4
+    work, cluster_dir = out / "cluster", Path(tempfile.mkdtemp(prefix="uncg-ray-"))  # short: Ray's socket paths
+    work.mkdir(parents=True, exist_ok=True)
+    try:
+        run = kill_worker_node_mid_run(work, cluster_dir, budget, phase=lambda what: None)
+    except (AssertionError, subprocess.TimeoutExpired) as e:
+        timed_out = isinstance(e, subprocess.TimeoutExpired) or "did not appear within" in str(e)
+        return record(case, "hang" if timed_out else "traceback", str(e)[-300:])
+    finally:
+        shutil.rmtree(cluster_dir, ignore_errors=True)
+    attempts = load_grasp_attempts(run["out"] / "replay" / "actor_00")
+    before = run["before"]
+    kept = all(np.array_equal(a.action, b.action) for a, b in zip(before, attempts, strict=False)) and len(before) <= len(attempts)
+    dup = len(attempts) - len(distinct_attempts(attempts))
+    on_worker = any("GraspActor" in name for name in run["killed"])
+    outcome = "duplicated" if dup or len(attempts) > budget else "lost" if len(attempts) < budget or not kept else (
+        "ok" if on_worker and run["rc"] == 0 else "traceback")
+    record(case, outcome, f"actor on the killed node={on_worker} rc={run['rc']} at kill={len(before)} "
+                          f"grasps={len(attempts)}/{budget} duplicated={dup}")
+
+
 def _episodes(root: Path) -> int:
     info = root / "meta" / "info.json"
     try:
@@ -391,7 +425,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--skip_kills", action="store_true")
-    ap.add_argument("--only", default="policy,checkpoint,hub,config,kills", help="comma-separated sections to run")
+    ap.add_argument("--only", default="policy,checkpoint,hub,config,kills,cluster", help="comma-separated sections to run")
     args = ap.parse_args()
     only = set(args.only.split(","))
     out = args.out or Path(tempfile.mkdtemp(prefix="uncgrasp-probe-"))
@@ -399,7 +433,8 @@ def main() -> None:
     torch.set_num_threads(1)
     t0 = time.time()
     sections = {"policy": lambda: policy_cases(), "checkpoint": lambda: checkpoint_cases(out), "hub": lambda: hub_cases(out),
-                "config": lambda: config_cases(out), "kills": lambda: None if args.skip_kills else kill_cases(out)}
+                "config": lambda: config_cases(out), "kills": lambda: None if args.skip_kills else kill_cases(out),
+                "cluster": lambda: None if args.skip_kills else cluster_cases(out)}
     for name, section in sections.items():
         if name in only:
             section()

@@ -314,9 +314,18 @@ def _kill_when(proc: subprocess.Popen, ready, limit: float) -> bool:
     return False
 
 
-def kill_cases(out: Path) -> None:
-    from lerobot_uncgrasp.constants import SCENE_SEED
-    from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
+def kill_cases(out: Path, which: set[str]) -> None:
+    """`which`: some of make-dataset, record, online."""
+    if "make-dataset" in which:
+        _kill_make_dataset(out)
+    if "record" in which:
+        _kill_record(out)
+    if "online" in which:
+        _kill_online(out)
+
+
+def _kill_make_dataset(out: Path) -> None:
+    import pyarrow.parquet as pq
 
     # make-dataset: killed after its 3rd scene is journaled, rerun; 6 scenes, each exactly once.
     root = out / "kill_ds"
@@ -327,14 +336,18 @@ def kill_cases(out: Path) -> None:
     journal = root.parent / f"{root.name}.journal"
     killed = _kill_when(proc, lambda: len(list(journal.glob("scene_*.npz"))) + _episodes(root) >= 3, 600)
     rerun = subprocess.run(args, env=ENV, cwd=REPO, capture_output=True, text=True, timeout=900)
-    import pyarrow.parquet as pq
-
     idx = [v for f in sorted((root / "data").glob("*/*.parquet"))
            for v in pq.ParquetFile(f).read(columns=["episode_index"]).column("episode_index").to_pylist()]
     lost, dup = 6 - len(set(idx)), len(idx) - len(set(idx))
     outcome = "lost" if lost else "duplicated" if dup else ("ok" if killed and rerun.returncode == 0 else "traceback")
     record("make-dataset kill -9 mid-run, rerun", outcome,
            f"killed={killed} rc={rerun.returncode} scenes={len(set(idx))}/6 duplicated={dup} resumed_line={'Resuming' in rerun.stdout}")
+
+
+def _kill_record(out: Path) -> None:
+    import pyarrow.parquet as pq
+
+    from lerobot_uncgrasp.constants import SCENE_SEED
 
     # record: killed inside its 2nd bin, rerun with the same --num_bins=3.
     policy = out / "ckpt" / "record_policy" / "pretrained_model"
@@ -362,6 +375,10 @@ def kill_cases(out: Path) -> None:
         "ok" if killed and rerun.returncode == 0 else "traceback")
     record("uncgrasp-record kill -9 in bin 2, rerun --num_bins=3", outcome,
            f"killed={killed} rc={rerun.returncode} bins={len(bins)} seeds={seeds} {rerun.stderr.strip().splitlines()[-1:]}")
+
+
+def _kill_online(out: Path) -> None:
+    from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
 
     # online: driver killed after its first checkpoint, rerun; the budget's grasps, each once.
     run = out / "kill_online"
@@ -425,18 +442,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--skip_kills", action="store_true")
-    ap.add_argument("--only", default="policy,checkpoint,hub,config,kills,cluster", help="comma-separated sections to run")
+    ap.add_argument("--only", default="policy,checkpoint,hub,config,kills,cluster",
+                    help="comma-separated sections to run (kills = kill_dataset,kill_record,kill_online)")
     args = ap.parse_args()
     only = set(args.only.split(","))
+    if "kills" in only:
+        only |= {"kill_dataset", "kill_record", "kill_online"}
+    kills = {name for key, name in (("kill_dataset", "make-dataset"), ("kill_record", "record"), ("kill_online", "online"))
+             if key in only}
     out = args.out or Path(tempfile.mkdtemp(prefix="uncgrasp-probe-"))
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     t0 = time.time()
     sections = {"policy": lambda: policy_cases(), "checkpoint": lambda: checkpoint_cases(out), "hub": lambda: hub_cases(out),
-                "config": lambda: config_cases(out), "kills": lambda: None if args.skip_kills else kill_cases(out),
+                "config": lambda: config_cases(out), "kills": lambda: None if args.skip_kills or not kills else kill_cases(out, kills),
                 "cluster": lambda: None if args.skip_kills else cluster_cases(out)}
     for name, section in sections.items():
-        if name in only:
+        if name in only or (name == "kills" and kills):
             section()
     counts: dict[str, int] = {}
     for r in RESULTS:

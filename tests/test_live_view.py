@@ -122,10 +122,10 @@ def test_an_online_actor_logs_its_grasps_to_its_own_file(tmp_path):
     reward = chunks["/actor1/maps/reward"][0].to_record_batch()
     assert reward.column("grasp").to_pylist() == [4] and reward.column("policy_step").to_pylist() == [7]
     buffer = reward.column("DepthImage:buffer").to_pylist()[0]  # the row's one image, as bytes
-    shown = np.asarray(buffer, dtype=np.uint8).reshape(-1).view(np.float32).reshape(H, W)
+    shown = np.asarray(buffer, dtype=np.uint8).reshape(-1).view(np.float16).reshape(H, W).astype(np.float32)
     valid = batch["observation.valid_mask"][0, 0].numpy() > 0.5
     assert valid.any() and not shown[~valid].any()  # no depth: no data
-    np.testing.assert_allclose(shown[valid], expected_q[valid], rtol=1e-5)  # the Q map the grasp was chosen on
+    np.testing.assert_allclose(shown[valid], expected_q[valid], rtol=1e-3, atol=1e-4)  # the Q map it chose on (float16)
 
 
 def test_without_a_screen_the_view_is_saved_where_the_log_says(tmp_path, monkeypatch, caplog):

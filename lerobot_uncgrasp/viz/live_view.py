@@ -14,7 +14,7 @@ actor's weights are at):
     success_rate/{running,recent}        over every attempt of this view, and over the last RECENT
     events                               one line per attempt
 
-Pixels without valid depth are 0 in the scalar maps, which Rerun draws as no data.
+The scalar maps are float16; pixels without valid depth are 0 there, which Rerun draws as no data.
 
 Where it goes (`live_view_target`, resolved once per command): `display_ip` + `display_port` stream to a
 Rerun viewer there (e.g. a laptop watching a headless robot PC: `rerun --port <port>` on it);
@@ -187,11 +187,12 @@ class LiveView:
     def _scalar_map(self, values, valid: np.ndarray, colormap: str, value_range=None):
         arr = values.detach().float().cpu().numpy() if isinstance(values, torch.Tensor) else np.asarray(values, np.float32)
         keep = valid & np.isfinite(arr)
-        arr = np.where(keep, arr, 0.0).astype(np.float32)
+        arr = np.where(keep, arr, 0.0)
         if value_range is None:
             lo, hi = (float(arr[keep].min()), float(arr[keep].max())) if keep.any() else (0.0, 1.0)
             value_range = (lo, hi if hi > lo else lo + 1e-6)
-        return self.rr.DepthImage(arr, meter=1.0, colormap=colormap, depth_range=value_range)
+        # Half precision: three significant digits are plenty to look at, and the recording is half the size.
+        return self.rr.DepthImage(arr.astype(np.float16), meter=1.0, colormap=colormap, depth_range=value_range)
 
     def log_decision(self, policy, seen: TopDownMaps, selection: dict, action, step: int,
                      policy_step: int | None = None) -> None:

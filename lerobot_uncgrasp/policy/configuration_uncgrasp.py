@@ -52,10 +52,10 @@ class UncGraspConfig(PreTrainedConfig):
     uncertainty: str = "epistemic"  # V for UCB: "epistemic", "aleatoric" or "total"
     ucb_ratio: float = 1.0  # delta
     # What delta multiplies: "std" (sqrt(V), in Q's units: Q + delta * sigma, the usual UCB) or "variance"
-    # (V, the paper's Eq. 3.12 as written). Measured on the offline MV 48x64 checkpoint at step 3000, 50
-    # decisions on held-out hard bins, delta = 1: with V UCB changed 32 % of the choices, to the 2nd best
-    # pixel (the bonus varies by 0.008 over the 10 best pixels, half their Q gap of 0.016: a tie-breaker);
-    # with sqrt(V) 66 %, to a median Q rank of 4 at 0.010 Q given up (docs/results/ucb_scale/report.md).
+    # (V, the paper's Eq. 3.12 as written). Measured on the offline MV 48x64 checkpoint (4000 steps), 50
+    # decisions on held-out hard bins, delta = 1: with V UCB changed 18 % of the choices, to the 2nd best
+    # pixel (the bonus varies by 0.008 over the 10 best pixels, half their Q gap of 0.017: a tie-breaker);
+    # with sqrt(V) 62 %, to a median Q rank of 2 at 0.010 Q given up (docs/results/ucb_scale/report.md).
     ucb_scale: str = "std"
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)

@@ -123,15 +123,3 @@ def test_oracle_predicts_a_seal_the_attempt_finds_on_a_hard_bin(scene):
         predicted.append(chosen.predicted_hold)
         held.append(outcome.success)
     assert all(predicted) and sum(held) >= 2, (predicted, held)
-
-
-def test_the_oracle_presses_an_object_no_cup_fits_on_instead_of_giving_up(scene):
-    # A 20 x 20 mm end face up: no point of it passes the screen (the cup's rim overhangs everywhere);
-    # the oracle still presses its top, which shifts it, rather than ending the episode with it in the bin.
-    stick = ObjectSpec("box", (0.01, 0.01, 0.03), (0.8, 0.3, 0.2, 1.0), 400.0)
-    scene.reset(seed=0, specs=[stick], poses=[(0.5, 0.0, 0.031, *UP)])
-    action, chosen, candidates = oracle_action(scene, return_all=True)
-    assert chosen is not None and not chosen.predicted_hold and np.all(np.isfinite(action))
-    top = scene.object_states()[0].position[2] + 0.03
-    assert action[2] == pytest.approx(top, abs=0.005) and action[3] == action[4] == 0.0
-    assert scene.target_object(action) == scene.names[0]

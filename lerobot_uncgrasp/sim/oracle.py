@@ -17,7 +17,7 @@ A dense search over every object still in the bin, scored by the twin's own phys
    and angle keep a margin to the seal limits (objects shift as the lip touches them), preferring
    objects with nothing resting on them and the top of the pile. When nothing is predicted to seal, one of the
    best-screened points is pressed (drawn from the scene's generator, so runs stay reproducible):
-   a failed press shifts the pile; where no point passes the screen, the highest point of an object.
+   a failed press shifts the pile.
 
 `oracle_action(scene, return_all=True)` also returns every scored `OracleCandidate`, so the
 prediction of the chosen grasp can be checked against its outcome (the calibration in
@@ -195,18 +195,6 @@ def oracle_candidates(sim, spacing: float = 0.004, points_per_object: int = 3, t
         per_object.append((priority, b, state, com, sel[order]))
     per_object.sort(key=lambda t: t[0])
     full, screened = [], []
-    if not per_object:
-        # No surface point of any object passes the screen (what is left stands on a narrow end, leans
-        # steeply or is covered): press the highest point of each object seen from above, straight
-        # down, so that the push shifts it instead of ending the episode with objects in the bin.
-        up = np.array([0.0, 0.0, 1.0])
-        for b, state in states.items():
-            cells = np.argwhere(body == b)
-            if cells.size:
-                top = cells[int(np.argmax(points[cells[:, 0], cells[:, 1], 2]))]
-                screened.append(_candidate(sim, points[top[0], top[1]], up, state, _UNPREDICTED, math.inf, resting[b]))
-        screened.sort(key=lambda c: -c.height)
-        return full, screened
     sure = 0
     for _, b, state, com, order in per_object:
         if sure >= enough:

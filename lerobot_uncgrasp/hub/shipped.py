@@ -21,6 +21,7 @@ import logging
 import shutil
 from pathlib import Path
 
+from lerobot_uncgrasp.hub.verify import CHECKPOINT_REQUIRED
 from lerobot_uncgrasp.resources import data_dir
 
 logger = logging.getLogger(__name__)
@@ -51,8 +52,6 @@ def is_shipped(repo_id: str) -> bool:
 
 def shipped_checkpoint(repo_id: str) -> Path:
     """The shipped folder of `repo_id` (a checkpoint: config.json and model.safetensors in it)."""
-    from lerobot_uncgrasp.hub.transfer import CHECKPOINT_REQUIRED
-
     if not is_shipped(repo_id):
         raise KeyError(f"{repo_id} is not a checkpoint the project ships; shipped: {sorted(SHIPPED_CHECKPOINTS)}")
     folder = shipped_dir() / SHIPPED_CHECKPOINTS[str(repo_id)]
@@ -70,7 +69,7 @@ def use_shipped_checkpoint(repo_id: str, reason: BaseException | str) -> Path:
     except ShippedCheckpointMissing as missing:
         raise ShippedCheckpointMissing(f"{repo_id}: the Hub cannot serve it ({_one_line(reason)}), and {missing}") from (
             reason if isinstance(reason, BaseException) else None)
-    say_shipped(repo_id, folder, _one_line(reason))
+    say_shipped(repo_id, folder, f"the Hub cannot serve it ({_one_line(reason)})")
     return folder
 
 
@@ -83,7 +82,7 @@ def say_shipped(repo_id: str, folder: Path, why: str) -> None:
     if (repo_id, str(folder)) in _said:
         return
     _said.add((repo_id, str(folder)))
-    logger.warning("%s: the Hub cannot serve it (%s); using the copy shipped with uncgrasp at %s", repo_id, why, folder)
+    logger.warning("%s: %s; using the copy shipped with uncgrasp at %s", repo_id, why, folder)
 
 
 def _one_line(reason: BaseException | str) -> str:

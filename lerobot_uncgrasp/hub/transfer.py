@@ -22,11 +22,10 @@ from pathlib import Path
 
 from lerobot_uncgrasp.hub.cards import render_dataset_card, render_model_card
 from lerobot_uncgrasp.hub.limits import HubLimits, HubUnavailable, bounded_hub_call, endpoint_of, hub_limits
-from lerobot_uncgrasp.hub.verify import check_local_path, verify_pretrained_model
+from lerobot_uncgrasp.hub.verify import CHECKPOINT_REQUIRED, check_local_path, verify_pretrained_model
 
 logger = logging.getLogger(__name__)
 
-CHECKPOINT_REQUIRED = ("config.json", "model.safetensors")
 CHECKPOINT_PATTERNS = ("*.json", "*.safetensors", "*.md", "*.yaml")
 DATASET_REQUIRED = ("meta/info.json",)
 SHIPPED_RETRIES = 1  # at most this many retries before a shipped repo id falls back to its shipped copy
@@ -184,7 +183,8 @@ def pull_checkpoint(
             e.add_note(f"{repo_id} is not in huggingface_hub's cache, and local_files_only is set")
         return find_pretrained_model(use_shipped_checkpoint(repo_id, e))
     if is_shipped_snapshot(path):
-        say_shipped(repo_id, Path(path), "huggingface_hub served the shipped copy from its cache")
+        say_shipped(repo_id, Path(path), "the Hub did not serve it, huggingface_hub's cached revision is the shipped copy "
+                    "(uncgrasp-hub cache-shipped)")
     return find_pretrained_model(path)
 
 

@@ -12,6 +12,8 @@ import json
 import re
 from pathlib import Path
 
+CHECKPOINT_REQUIRED = ("config.json", "model.safetensors")  # the files that make a folder a checkpoint
+
 
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable or holds corrupt values; the message names the file."""

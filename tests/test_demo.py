@@ -8,16 +8,15 @@ import pytest
 pytestmark = pytest.mark.timeout(900)
 
 
-def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_report(tmp_path, caplog):
+def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_report(tmp_path):
     from lerobot_uncgrasp.demo import ONLINE_METHOD, DemoConfig, run_demo
     from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV
 
     cfg = DemoConfig(output_dir=tmp_path / "demo", quick=True, camera_height=120, camera_width=160)
     assert cfg.policy_path == SHIPPED_OFFLINE_MV
-    with caplog.at_level("INFO"):
-        report = run_demo(cfg)
-    assert "shipped" in caplog.text  # HF_HUB_OFFLINE=1 in the tests: the shipped copy, and it says so
+    report = run_demo(cfg)
     text = report.read_text()
+    assert "pretrained/offline-mv-n3-48x64" in text  # HF_HUB_OFFLINE=1 in the tests: the shipped copy
     for method in ("offline", ONLINE_METHOD, "labels", "oracle", "random"):
         assert f"| {method} |" in text, method
     assert "Online learning changed grasp success by" in text

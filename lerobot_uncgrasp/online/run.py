@@ -29,6 +29,7 @@ from lerobot_uncgrasp.policy.uncertainty import ucb_delta
 logger = logging.getLogger(__name__)
 
 RAY_NAMESPACE = "uncgrasp"  # actors are named uncgrasp_learner_<j>, uncgrasp_actor_<k> in it
+LOCAL_NODE_IP = "127.0.0.2"  # loopback that Ray keeps as given (see _start_ray)
 
 
 def _start_ray(cfg: OnlineConfig) -> bool:
@@ -48,10 +49,12 @@ def _start_ray(cfg: OnlineConfig) -> bool:
                              f"{cfg.num_actors} actor(s) and learners ask for {needed:g} (0.5 each): they would never start")
     else:
         # A local instance of its own (address="local": never one that another process or a
-        # `ray start` left on this machine), on loopback: nothing of it listens on or talks to the
-        # machine's network address. Its logical CPUs fit every process the run starts.
+        # `ray start` left on this machine), on loopback: none of its processes talks to another over the
+        # machine's network address. Not 127.0.0.1: Ray replaces "127.0.0.1" and "localhost" with the
+        # address it detects for the machine (seen: every process of the run on 192.0.2.2); any other
+        # 127.x address it keeps. Its logical CPUs fit every process the run starts.
         ray.init(address="local", num_cpus=max(cfg.num_cpus, math.ceil(_cpus_needed(cfg))), include_dashboard=False,
-                 runtime_env=env, namespace=RAY_NAMESPACE, configure_logging=False, _node_ip_address="127.0.0.1")
+                 runtime_env=env, namespace=RAY_NAMESPACE, configure_logging=False, _node_ip_address=LOCAL_NODE_IP)
     return True
 
 

@@ -24,7 +24,9 @@ import pytest
 
 from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
 
-pytestmark = pytest.mark.timeout(900)  # three Ray nodes and the twin: slow on a loaded 2-core machine
+# Three Ray nodes and the twin: minutes on a loaded 2-core machine, so outside the default run
+# (`pytest -m cluster tests/test_ray_cluster.py` runs it).
+pytestmark = [pytest.mark.timeout(900), pytest.mark.cluster]
 
 RAY = str(Path(sys.executable).with_name("ray"))
 HEAD_IP, WORKER_IP, REPLACEMENT_IP = "127.0.0.2", "127.0.0.3", "127.0.0.4"

@@ -338,11 +338,14 @@ def test_cached_shipped_copies_serve_lerobots_own_loading_offline(shipped, hf_ca
 def test_the_shipped_checkpoints_in_the_repository(repo_id, hf_cache, monkeypatch, caplog):
     """Every folder of the table, as committed: a verified checkpoint with its model card, at most
     15 MB, loaded offline by its repo id. Skipped while the folder is not in the checkout."""
+    from lerobot_uncgrasp.hub import shipped
     from lerobot_uncgrasp.hub.shipped import shipped_dir
     from lerobot_uncgrasp.hub.verify import verify_pretrained_model
     from lerobot_uncgrasp.policy import UncGraspPolicy
 
     monkeypatch.delenv("UNCGRASP_PRETRAINED_DIR", raising=False)
+    # The line is said once per process, and another test in this worker (the demo) may have loaded it.
+    monkeypatch.setattr(shipped, "_said", set())
     folder = shipped_dir() / SHIPPED_CHECKPOINTS[repo_id]
     if not folder.is_dir():
         pytest.skip(f"{folder} is not in this checkout yet")

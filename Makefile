@@ -16,9 +16,10 @@ setup:
 demo: setup
 	.venv/bin/python -m lerobot_uncgrasp.demo --output_dir=$(DEMO_DIR)
 
-# Two workers: the suite is mostly single-threaded simulation and small-tensor work, and CI has 2 cores.
+# Two workers: the suite is mostly single-threaded simulation and small-tensor work, and CI has 2 cores;
+# the tests that start Ray share one worker (xdist_group "ray").
 test: setup
-	.venv/bin/python -m pytest tests -n 2 --dist worksteal
+	.venv/bin/python -m pytest tests -n 2 --dist loadgroup
 
 bench: setup
 	for b in benchmarks/bench_*.py; do .venv/bin/python $$b || exit 1; done

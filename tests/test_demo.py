@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-pytestmark = pytest.mark.timeout(900)
+pytestmark = [pytest.mark.timeout(900), pytest.mark.xdist_group("ray")]  # starts Ray: see test_online_run.py
 
 
 def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_report(tmp_path):

@@ -16,7 +16,9 @@ import torch
 
 from lerobot_uncgrasp.datasets.episodes import load_grasp_attempts
 
-pytestmark = pytest.mark.timeout(900)  # Ray + the twin in several processes: slow on a loaded 2-core machine
+# Ray + the twin in several processes: slow on a loaded 2-core machine. One xdist worker runs every test
+# that starts a Ray instance (group "ray"): two starting at once on 2 cores can miss Ray's 30 s start limit.
+pytestmark = [pytest.mark.timeout(900), pytest.mark.xdist_group("ray")]
 
 TINY_POLICY = dict(map_height=24, map_width=32, trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
 TINY_ENV = dict(task="hard", num_objects=4, camera_width=160, camera_height=120, map_height=24, map_width=32)

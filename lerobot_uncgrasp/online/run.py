@@ -30,6 +30,7 @@ logger = logging.getLogger(__name__)
 
 RAY_NAMESPACE = "uncgrasp"  # actors are named uncgrasp_learner_<j>, uncgrasp_actor_<k> in it
 LOCAL_NODE_IP = "127.0.0.2"  # loopback that Ray keeps as given (see _start_ray)
+LOCAL_START_TRIES = 3  # a loaded machine can make Ray's local start miss its fixed 30 s limit
 
 
 def _start_ray(cfg: OnlineConfig) -> bool:
@@ -53,8 +54,16 @@ def _start_ray(cfg: OnlineConfig) -> bool:
         # machine's network address. Not 127.0.0.1: Ray replaces "127.0.0.1" and "localhost" with the
         # address it detects for the machine (seen: every process of the run on 192.0.2.2); any other
         # 127.x address it keeps. Its logical CPUs fit every process the run starts.
-        ray.init(address="local", num_cpus=max(cfg.num_cpus, math.ceil(_cpus_needed(cfg))), include_dashboard=False,
-                 runtime_env=env, namespace=RAY_NAMESPACE, configure_logging=False, _node_ip_address=LOCAL_NODE_IP)
+        for attempt in range(LOCAL_START_TRIES):
+            try:
+                ray.init(address="local", num_cpus=max(cfg.num_cpus, math.ceil(_cpus_needed(cfg))), include_dashboard=False,
+                         runtime_env=env, namespace=RAY_NAMESPACE, configure_logging=False, _node_ip_address=LOCAL_NODE_IP)
+                break
+            except Exception as e:  # Ray raises a bare Exception when its raylet misses a fixed 30 s start limit
+                if "timed out during startup" not in str(e) or attempt == LOCAL_START_TRIES - 1:
+                    raise
+                logger.warning("The local Ray instance did not start within Ray's 30 s (a busy machine): trying again")
+                ray.shutdown()
     return True
 
 

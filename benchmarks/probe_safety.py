@@ -27,7 +27,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -245,28 +244,11 @@ def checkpoint_cases(out: Path) -> None:
 
 
 # ------------------------------------------------------------------ the Hub
-class Silent:
-    def __init__(self):
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(64)
-        self.held = []
-        threading.Thread(target=self._accept, daemon=True).start()
-
-    def _accept(self):
-        while True:
-            try:
-                self.held.append(self.sock.accept()[0])
-            except OSError:
-                return
-
-    @property
-    def endpoint(self):
-        return f"http://127.0.0.1:{self.sock.getsockname()[1]}"
-
-
 def hub_cases(out: Path) -> None:
-    silent = Silent()
+    sys.path.insert(0, str(REPO / "tests"))
+    from hub_standin import SilentServer  # the tests' Hub that accepts and never answers
+
+    silent = SilentServer()
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         refused = f"http://127.0.0.1:{s.getsockname()[1]}"

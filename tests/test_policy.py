@@ -82,6 +82,7 @@ def test_config_defaults_match_the_cell_and_describe_features():
         (dict(ucb_schedule="cosine", ucb_schedule_steps=0), "ucb_schedule_steps"),
         (dict(log_std_min=1.0, log_std_max=0.0), "log_std_min"),
         (dict(bootstrap="jackknife"), "bootstrap must be one of"),
+        (dict(nll_beta=1.5), "nll_beta"),
     ],
 )
 def test_contradicting_config_fields_raise(overrides, message):
@@ -266,6 +267,21 @@ def test_forward_on_dense_targets_and_transitions(critic, exploration):
             assert p.grad is not None and torch.isfinite(p.grad).all(), name
     per_sample, _ = policy.forward(batch, reduction="none")
     assert per_sample.shape == (2,)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.5, 1.0])
+def test_beta_nll_weights_the_mean_gradient_by_the_variance(beta):
+    """d loss / d q = (q - target) * var**(beta - 1): plain NLL (beta 0) divides by the variance, so a
+    high-variance pixel stalls; beta 1 is a squared error's gradient whatever the variance."""
+    policy = make_policy(nll_beta=beta)
+    q = torch.tensor([[0.2, 0.2]], requires_grad=True)
+    raw_var = torch.tensor([[-2.0, 1.0]], requires_grad=True)  # a low and a high variance
+    out = torch.stack([q, raw_var], dim=2)[..., None]  # (B=1, N=2, O=2, 1)
+    target = torch.ones(1, 1, 1)
+    policy._critic_pixel_loss(out, target).sum().backward()
+    var = policy._variance(out.detach())[0, :, 0]
+    expected = (0.2 - 1.0) * var ** (beta - 1.0)
+    assert torch.allclose(q.grad[0], expected, rtol=1e-5), (q.grad, expected)
 
 
 def test_no_grasp_transitions_are_left_out_and_bad_pixels_rejected():

@@ -154,15 +154,26 @@ class OracleGrasper:
     the upper reference. `last_prediction` is (predicted load, predicted hold) of its last grasp."""
 
     map_shape = None
+    # When nothing is predicted to seal, the oracle presses a screened point: that can shift the
+    # pile so that something seals. After this many such presses in a row nothing has moved into
+    # reach, and the oracle stops (no grasp): the object is beyond the twin's limit in that pose.
+    max_blind_presses = 2
 
     def __init__(self):
         self.last_prediction: tuple[float, bool] | None = None
+        self.blind_presses = 0
+
+    def new_episode(self) -> None:
+        self.blind_presses = 0
 
     def act(self, env) -> np.ndarray | None:
         from lerobot_uncgrasp.sim import oracle_action
 
         a, chosen, _ = oracle_action(env.unwrapped.scene, return_all=True)
         self.last_prediction = None if chosen is None else (float(chosen.load), bool(chosen.predicted_hold))
+        self.blind_presses = self.blind_presses + 1 if chosen is not None and not chosen.seal.sealed else 0
+        if self.blind_presses > self.max_blind_presses:
+            return None
         return None if not np.all(np.isfinite(a)) else np.asarray(a, dtype=np.float32)
 
 

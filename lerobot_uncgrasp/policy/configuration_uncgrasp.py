@@ -41,6 +41,10 @@ class UncGraspConfig(PreTrainedConfig):
     num_quantiles: int = 10  # K, for critic="qr"
     huber_kappa: float = 1.0  # threshold of the quantile Huber loss
     min_variance: float = 1e-4  # floor of the mv variance head (keeps the NLL finite)
+    # beta-NLL (Seitzer et al., ICLR 2022): the mv loss is weighted per pixel by var**beta (no gradient
+    # through the weight). 0 is the plain Gaussian NLL, whose mean gradient (q - target) / var lets
+    # the mean stall where the variance is high; 1 gives the mean the gradient of a squared error.
+    nll_beta: float = 0.5
 
     # Exploration: the only place it is set (`--policy.exploration=ucb --policy.uncertainty=total`
     # for lerobot-train, uncgrasp-online and uncgrasp-record alike). It applies when a caller asks
@@ -143,6 +147,8 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"ucb_ratio (delta) must be >= 0, got {self.ucb_ratio}")
         if self.ucb_schedule == "cosine" and self.ucb_schedule_steps < 1:
             raise ValueError(f"ucb_schedule='cosine' needs ucb_schedule_steps >= 1, got {self.ucb_schedule_steps}")
+        if not 0.0 <= self.nll_beta <= 1.0:
+            raise ValueError(f"nll_beta must lie in [0, 1] (0: plain Gaussian NLL, 1: squared-error mean gradient), got {self.nll_beta}")
         for name in ("actor_lr", "critic_lr", "temperature_lr", "max_tilt", "height_scale", "min_variance", "huber_kappa", "temperature_init"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

@@ -455,10 +455,12 @@ class UncGraspPolicy(PreTrainedPolicy):
 
     def _critic_pixel_loss(self, out: Tensor, target: Tensor) -> Tensor:
         """Per-agent, per-pixel critic loss: out (B, N, O, ...) against target (B, 1, ...) ->
-        (B, N, ...). Gaussian NLL (mv) or quantile Huber averaged over the K quantiles (qr)."""
+        (B, N, ...). beta-NLL (mv, `nll_beta`) or quantile Huber averaged over the K quantiles (qr)."""
         if self.config.critic == "mv":
             q, var = out[:, :, 0], self._variance(out)
-            return 0.5 * (torch.log(var) + (target - q).square() / var)
+            nll = 0.5 * (torch.log(var) + (target - q).square() / var)
+            beta = self.config.nll_beta
+            return nll if beta == 0 else nll * var.detach() ** beta
         kappa = self.config.huber_kappa
         u = target.unsqueeze(2) - out  # (B, N, K, ...)
         huber = torch.where(u.abs() <= kappa, 0.5 * u.square(), kappa * (u.abs() - 0.5 * kappa))

@@ -13,7 +13,7 @@ A dense search over every object still in the bin, scored by the twin's own phys
    each approach tilt (along the normal, halfway, straight down), the seal test of the real attempt
    (`BinScene.predict_seal`, the same rim rays) and the lift load of the sealed object
    (`suction.predicted_lift_load`, the same capacity as the vacuum's hold during the attempt).
-4. Choice: the most likely hold: a predicted seal whose load is lowest and whose planarity, bulge
+4. Choice: the most likely hold: a predicted hold before a seal that is not one, then a predicted seal whose load is lowest and whose planarity, bulge
    and angle keep a margin to the seal limits (objects shift as the lip touches them), preferring
    objects with nothing resting on them and the top of the pile. When nothing is predicted to seal, one of the
    best-screened points is pressed (drawn from the scene's generator, so runs stay reproducible):
@@ -272,7 +272,9 @@ def oracle_action(sim, return_all: bool = False):
     chosen `OracleCandidate` (None without one) and every candidate, best first.
     """
     full, screened = oracle_candidates(sim)
-    full.sort(key=lambda c: -c.score)
+    # A predicted hold before any seal that is not one (a load over capacity, an object pinned by
+    # another): the score alone traded a pinned object's low load against a free one's higher load.
+    full.sort(key=lambda c: (not c.predicted_hold, -c.score))
     chosen = None
     if full and full[0].seal.sealed:
         chosen = full[0]

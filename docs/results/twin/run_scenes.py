@@ -2,6 +2,10 @@
 
     MUJOCO_GL=egl .venv/bin/python docs/results/twin/run_scenes.py oracle outputs/twin/oracle 910001,910002
     MUJOCO_GL=egl .venv/bin/python docs/results/twin/run_scenes.py oracle outputs/twin/oracle 910001,910002 --finalize
+    # a checkpoint, and the two hybrids that separate where it grasps from how it tilts the cup:
+    .venv/bin/python docs/results/twin/run_scenes.py pretrained/offline-mv-n3-48x64 OUT --map 48 64
+    .venv/bin/python docs/results/twin/run_scenes.py policy-pixel+labels-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
+    .venv/bin/python docs/results/twin/run_scenes.py labels-pixel+policy-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
 
 Runs `eval.run.run_episodes` with `default_eval_env()` (17 hard objects, 25 attempts, 640x480,
 96x128) and `make_grasper(method)` on each seed (default 910001-910020) that has no saved episode
@@ -17,24 +21,75 @@ import json
 import pickle
 from pathlib import Path
 
+import numpy as np
+import torch
+
 from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
-from lerobot_uncgrasp.eval.run import default_eval_env, make_grasper, run_episodes
+from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, make_grasper, run_episodes
+
+HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
+
+
+def _labels_now(env):
+    from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
+
+    scene = env.unwrapped.scene
+    maps, empty = env.unwrapped.last_maps, scene.empty_bin_maps()
+    background = np.where(empty.mask, empty.height, np.nan).astype(np.float32)
+    return heuristic_labels(maps, scene.grid.cell_size, background, LabelConfig()), maps, scene.grid
+
+
+class HybridGrasper(PolicyGrasper):
+    """One half of the grasp from the checkpoint, the other from the heuristic labels on the same maps:
+    `policy-pixel+labels-tilt` keeps the policy's pixel and takes the labels' (alpha, beta) there;
+    `labels-pixel+policy-tilt` keeps the labels' best pixel and takes the policy's A_mu there."""
+
+    def __init__(self, kind: str, path: str):
+        super().__init__(path)
+        self.kind = kind
+
+    def act(self, env):
+        from lerobot_uncgrasp.datasets.labels import best_label_grasp
+
+        labels, maps, grid = _labels_now(env)
+        if self.kind == "policy-pixel+labels-tilt":
+            action = super().act(env)
+            if action is None:
+                return None
+            r, c = (int(v) for v in self.policy.last_selection["pixel"][0].tolist())
+            action[3:5] = labels.action[:, r, c]
+            return action
+        if labels.q.max() <= 0:
+            return None
+        action, (r, c) = best_label_grasp(labels, maps, grid)
+        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        with torch.no_grad():
+            tilt = self.policy.predict_maps(batch)["action_map"][0, :, r, c]
+        action[3:5] = tilt.cpu().numpy()
+        return action
+
+    def refused(self):
+        pass  # the labels half has no memory of refusals; the labels policy has none either
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("method", choices=["oracle", "labels", "random"])
+    p.add_argument("method", help="oracle | labels | random | a checkpoint | HYBRID=checkpoint, HYBRID one of " + ", ".join(HYBRIDS))
     p.add_argument("out", type=Path)
     p.add_argument("seeds", nargs="?", default=",".join(str(s) for s in range(910001, 910021)))
     p.add_argument("--finalize", action="store_true", help="only aggregate the saved episodes")
+    p.add_argument("--map", nargs=2, type=int, metavar=("H", "W"), help="grid size (default: the env's)")
     args = p.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     env_cfg = default_eval_env()
+    if args.map:
+        env_cfg.map_height, env_cfg.map_width = args.map
     saved = args.out / "episodes"
     saved.mkdir(parents=True, exist_ok=True)
     if not args.finalize:
-        grasper = make_grasper(args.method, "cpu", 0)
+        kind, _, path = args.method.partition("=")
+        grasper = HybridGrasper(kind, path) if kind in HYBRIDS else make_grasper(args.method, "cpu", 0)
         for seed in seeds:
             path = saved / f"{seed}.pkl"
             if path.exists():

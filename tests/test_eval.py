@@ -154,3 +154,26 @@ def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_pa
     assert lines[2].startswith("| offline | 25.0 |") and lines[3].startswith("| epistemic adaptive | 50.0 |")
     assert (tmp_path / "final.png").stat().st_size > 0 and (tmp_path / "curves.png").stat().st_size > 0
     assert json.loads((tmp_path / "results.json").read_text())["final"]["offline"]["attempts"] == 40
+
+
+def test_oracle_stops_after_two_blind_presses_in_a_row(monkeypatch):
+    """When nothing is predicted to seal the oracle presses a screened point; a third such press in a
+    row is refused (no grasp), and a predicted seal in between starts the count again. The oracle's
+    search is replaced by a scripted sequence of its own candidate type (only the counting is tested
+    here; the search itself runs on real scenes in test_sim and test_twin_objects)."""
+    from lerobot_uncgrasp.eval import run
+    from lerobot_uncgrasp.sim import oracle as oracle_module
+    from lerobot_uncgrasp.sim.suction import SealResult
+
+    def candidate(sealed: bool):
+        seal = SealResult(True, "") if sealed else SealResult(False, "rim overhangs the surface")
+        return oracle_module.OracleCandidate(np.zeros(5, np.float32), "obj", seal, 0.1 if sealed else float("inf"), 0, 0.05)
+
+    script = iter([False, False, True, False, False, False])
+    monkeypatch.setattr("lerobot_uncgrasp.sim.oracle_action",
+                        lambda scene, return_all=False: (np.zeros(5, np.float32), (c := candidate(next(script))), [c]))
+    grasper = run.OracleGrasper()
+    grasper.new_episode()
+    env = type("Env", (), {"unwrapped": type("U", (), {"scene": None})()})()
+    acted = [grasper.act(env) is not None for _ in range(6)]
+    assert acted == [True, True, True, True, True, False]

@@ -69,7 +69,8 @@ def test_configs_carry_the_paper_recipe():
         assert (cfg["steps"], cfg["batch_size"], cfg["save_freq"]) == (4000, 12, 500)
         p = cfg["policy"]
         assert p["type"] == "uncgrasp" and p["critic"] == critic and p["ensemble_size"] == 3
-        assert p["actor_lr"] == p["critic_lr"] == 1e-4 and p["augmentation"] is True and p["push_to_hub"] is False
+        # 1e-3, not the paper's 1e-4: docs/results/offline_fit/report.md
+        assert p["actor_lr"] == p["critic_lr"] == 1e-3 and p["augmentation"] is True and p["push_to_hub"] is False
         made = json.loads((REPO / "configs" / "make_dataset.json").read_text())
         assert cfg["dataset"]["repo_id"] == made["repo_id"] and cfg["dataset"]["root"] == made["root"]
         quick = json.loads((REPO / "configs" / f"offline_{critic}_quick.json").read_text())

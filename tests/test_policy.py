@@ -61,7 +61,7 @@ def test_config_defaults_match_the_cell_and_describe_features():
     assert cfg.grid == WorkspaceGrid(**cell["workspace"])
     assert cfg.max_tilt == cell["max_tilt"]
     assert (cfg.critic, cfg.ensemble_size, cfg.num_quantiles, cfg.ucb_ratio) == ("mv", 3, 10, 1.0)
-    assert cfg.actor_lr == cfg.critic_lr == 1e-4
+    assert cfg.actor_lr == cfg.critic_lr == 1e-3  # not the paper's 1e-4: docs/results/offline_fit/report.md
     assert {k: tuple(f.shape) for k, f in cfg.input_features.items()} == {
         OBS_COLOR: (3, 96, 128), OBS_HEIGHT: (1, 96, 128), OBS_MASK: (1, 96, 128)
     }

@@ -64,9 +64,12 @@ class UncGraspConfig(PreTrainedConfig):
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
-    # Optimisation. LeRobot's trainer takes the batch size from --batch_size (the paper: 12).
-    actor_lr: float = 1e-4
-    critic_lr: float = 1e-4
+    # Optimisation. LeRobot's trainer takes the batch size from --batch_size (the paper: 12). The
+    # paper's 1e-4 fits the labels too slowly for this network: after 4000 steps its critic's best Q was
+    # 0.36 where the labels' best is 0.92, and its greedy pick scored below the labels; at 1e-3 the
+    # pick reaches 0.92 of the labels' best in 800 steps (docs/results/offline_fit/report.md).
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
     temperature_lr: float = 1e-4
     adam_betas: tuple[float, float] = (0.9, 0.999)
     adam_eps: float = 1e-8

@@ -1,0 +1,40 @@
+"""One paper-scale online run from an offline checkpoint, as the ablation runs it (`eval.pipeline.run_online_strategy`).
+
+    MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python docs/results/online_curve/run_online.py CHECKPOINT OUT \
+        --exploration ucb --uncertainty epistemic --schedule cosine --steps 3000 --every 500 --seed 0 --map 48 64
+
+Online bins as configs/online_*.json: 10-17 hard objects, 25 attempts, training scene seeds from 10000
+(never the evaluation's 910001-910020), the default 640x480 camera; N = 3 learners, batch 12, 6 steps per
+grasp, the learning rate of the checkpoint's config. Resumes a run cut short.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+from lerobot_uncgrasp.eval.pipeline import run_online_strategy
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("checkpoint", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--exploration", default="ucb", choices=["ucb", "sac"])
+    ap.add_argument("--uncertainty", default="epistemic", choices=["epistemic", "aleatoric", "total"])
+    ap.add_argument("--schedule", default="cosine", choices=["fixed", "cosine"])
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--map", nargs=2, type=int, default=[96, 128], metavar=("H", "W"))
+    args = ap.parse_args()
+    env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, max_attempts=25,
+                               map_height=args.map[0], map_width=args.map[1])
+    summary = run_online_strategy(args.out, args.checkpoint, env, args.exploration, args.uncertainty, args.schedule,
+                                  online_steps=args.steps, checkpoint_every=args.every, seed=args.seed)
+    print({k: summary[k] for k in summary if not isinstance(summary[k], (dict, list))})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""How good is a checkpoint's greedy pick by its own teacher's measure, on the first view of each scene?
+
+    MUJOCO_GL=egl .venv/bin/python docs/results/offline_fit/pick_quality.py CHECKPOINT [regular|hard] [FIRST_SEED]
+
+On 20 scenes from FIRST_SEED (default 910001, the held-out range) of the evaluation env at the
+checkpoint's grid: the best label Q of the scene, the label Q at the policy's greedy pick and the
+policy's Q there, the mean label Q of the policy's 10 best pixels, the mean |Q - label| over valid
+cells, the bias Q - label on and off objects, and the share of scenes whose pick scores at least
+0.8 of the labels' best.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import torch
+
+from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
+from lerobot_uncgrasp.eval.run import PolicyGrasper, _env_for, default_eval_env
+
+
+def main() -> None:
+    checkpoint = sys.argv[1]
+    task = sys.argv[2] if len(sys.argv) > 2 else "hard"
+    first = int(sys.argv[3]) if len(sys.argv) > 3 else 910001
+    grasper = PolicyGrasper(checkpoint)
+    cfg = default_eval_env()
+    cfg.task, (cfg.map_height, cfg.map_width) = task, grasper.map_shape
+    env = _env_for(cfg, grasper.map_shape)
+    rows = []
+    for seed in range(first, first + 20):
+        env.reset(seed=seed)
+        scene, maps = env.unwrapped.scene, env.unwrapped.last_maps
+        empty = scene.empty_bin_maps()
+        labels = heuristic_labels(maps, scene.grid.cell_size, np.where(empty.mask, empty.height, np.nan).astype(np.float32), LabelConfig())
+        with torch.no_grad():
+            q = grasper.policy.predict_maps(grasper.preprocessor(maps.to_policy_batch()))["q"][0].numpy()
+        valid, objects = maps.mask.astype(bool), labels.objects.astype(bool)
+        scores = np.where(valid, q, -np.inf)
+        r, c = np.unravel_index(np.argmax(scores), q.shape)
+        top = np.argsort(scores.ravel())[::-1][:10]
+        rows.append((labels.q.max(), labels.q[r, c], q[r, c], labels.q.ravel()[top].mean(), np.abs(q - labels.q)[valid].mean(),
+                     (q - labels.q)[objects].mean(), (q - labels.q)[valid & ~objects].mean()))
+    a = np.array(rows)
+    print("label max {:.3f} | label Q at the pick {:.3f} (its Q {:.3f}) | label Q of the top 10 {:.3f} | |Q - label| {:.3f} | "
+          "bias on objects {:+.3f}, off {:+.3f}".format(*tuple(a.mean(0))))
+    print(f"scenes whose pick scores >= 0.8 of the labels' best: {np.mean(a[:, 1] >= 0.8 * a[:, 0]):.2f}")
+
+
+if __name__ == "__main__":
+    main()

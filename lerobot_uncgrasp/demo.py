@@ -5,8 +5,8 @@
 1. the shipped offline policy (`pretrained/`, resolved from its Hub repo id; the shipped copy when
    the Hub cannot be reached) evaluated on held-out hard bins (`uncgrasp-eval`);
 2. online epistemic-adaptive UCB learning from it on other hard bins (`uncgrasp-online`, Ray, N = 3);
-3. the online checkpoints evaluated on the same held-out bins, beside the heuristic labels, the
-   oracle and a random grasp;
+3. the online checkpoints evaluated on the same held-out bins, beside the shipped policy after the
+   paper's 3000 online steps (`paper_scale_path`), the heuristic labels, the oracle and a random grasp;
 4. a Markdown report: the table with 95 % confidence intervals, the learning curve, per-class bars,
    and the reward / uncertainty maps of the same scene before and after online learning.
 
@@ -25,13 +25,14 @@ from pathlib import Path
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, run_online_strategy, write_comparison
 from lerobot_uncgrasp.eval.plots import plot_per_class
-from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV
+from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV, SHIPPED_ONLINE_MV
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
 logger = logging.getLogger(__name__)
 
 REFERENCES = ("labels", "oracle", "random")
 ONLINE_METHOD = "online epistemic adaptive"
+PAPER_SCALE_METHOD = "epistemic adaptive, 3000 steps (shipped)"
 
 # The scale of the fields left unset (None): the demo's, or with --quick a smoke test of the whole loop.
 # A value the user gives is kept either way. Evaluation scenes come from the twin benchmark's held-out
@@ -49,6 +50,9 @@ class DemoConfig:
     output_dir: Path = Path("outputs/demo")
     quick: bool = False  # the quick scale for every field left unset (see SCALES)
     policy_path: str = SHIPPED_OFFLINE_MV  # a Hub repo id, a shipped id, or a local pretrained_model folder
+    # The same policy after the paper's 3000 online steps (hours here, so shipped, with the command that
+    # made it): evaluated on the same bins, it shows the gain that the demo's few minutes cannot. None: skip.
+    paper_scale_path: str | None = SHIPPED_ONLINE_MV
     camera_height: int = 480  # the camera the shipped policy was trained with
     camera_width: int = 640
     online_steps: int | None = None  # per learner, at 6 steps per grasp
@@ -119,6 +123,14 @@ def run_demo(cfg: DemoConfig) -> Path:
     finals[ONLINE_METHOD] = rows[-1]
     timings["3. online checkpoints on the same bins (uncgrasp-eval)"] = time.time() - t
 
+    paper_dir = None
+    if cfg.paper_scale_path:
+        t = time.time()
+        paper_dir = resolve_pretrained(cfg.paper_scale_path)
+        finals[PAPER_SCALE_METHOD] = cached_evaluate(out / "eval" / "paper_scale", str(paper_dir), eval_env, seeds,
+                                                     label=PAPER_SCALE_METHOD)
+        timings["3b. the shipped 3000-step online policy on the same bins (uncgrasp-eval)"] = time.time() - t
+
     t = time.time()
     if cfg.references:
         for ref in REFERENCES:
@@ -143,9 +155,13 @@ def run_demo(cfg: DemoConfig) -> Path:
         f"Evaluation: held-out scene seeds {seeds}, {cfg.eval_num_objects} hard objects, {cfg.eval_max_attempts} attempts, "
         f"greedy, {cfg.camera_width}×{cfg.camera_height} camera. Rates are means over scenes with 95 % confidence "
         "half-widths (Student t).", "",
-        _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
-        "The paper's gain needs 3000 online steps per agent (`uncgrasp-ablate`, docs/results/); this demo runs "
-        f"{cfg.online_steps}.", "",
+        f"After {cfg.online_steps} online steps (this run): " + _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
+        *([f"After 3000 online steps (`{cfg.paper_scale_path}`, loaded from `{paper_dir}`; made by the command in "
+           "docs/results/online_curve/report.md): "
+           + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
+        "The paper's gain needs 3000 online steps per agent (12 min on 2 cores at 48×64 with 17-object bins); this demo "
+        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide: docs/results/online_curve measures "
+        "the curve on 20 scenes.", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

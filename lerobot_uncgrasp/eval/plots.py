@@ -49,16 +49,18 @@ def plot_map_figure(path: Path, color: np.ndarray, maps: dict[str, np.ndarray], 
     plt.close(fig)
 
 
-def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "", references: dict[str, dict] | None = None) -> None:
+def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "", references: dict[str, dict] | None = None,
+                band: str = "std") -> None:
     """curves: {method: [{step, grasp_success_rate, grasp_success_rate_std, clearing_rate, ...}]};
-    references: {name: metrics} drawn as horizontal lines (e.g. the oracle)."""
+    references: {name: metrics} drawn as horizontal lines (e.g. the oracle); the shaded band is
+    each point's `{metric}_{band}` (band "std" or "ci95")."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, key, label in ((axes[0], "grasp_success_rate", "grasp success rate"), (axes[1], "clearing_rate", "clearing rate")):
         for method, rows in curves.items():
             rows = sorted(rows, key=lambda r: r["step"])
             x = np.array([r["step"] for r in rows])
             y = np.array([r[key] for r in rows])
-            s = np.array([r.get(f"{key}_std", 0.0) for r in rows])
+            s = np.array([r.get(f"{key}_{band}", 0.0) for r in rows])
             ax.plot(x, y, marker="o", label=method)
             ax.fill_between(x, y - s, y + s, alpha=0.15)
         for (name, m), style in zip((references or {}).items(), ("--", ":", "-."), strict=False):

@@ -29,8 +29,11 @@ logger = logging.getLogger(__name__)
 # Hub repo id -> folder under pretrained/. Registering a checkpoint: copy its pretrained_model folder
 # (with README.md from hub_cards/) to pretrained/<folder>/ and give it a line here.
 SHIPPED_OFFLINE_MV = "uncgrasp/offline-mv-n3-48x64"  # offline MV ConvSAC, N = 3, 48x64 maps (the demo's start)
+# The same policy after 3000 online steps per agent of epistemic-adaptive UCB (docs/results/online_curve).
+SHIPPED_ONLINE_MV = "uncgrasp/epistemic-adaptive-mv-n3-48x64"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
+    SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

@@ -6,6 +6,8 @@
     .venv/bin/python docs/results/twin/run_scenes.py pretrained/offline-mv-n3-48x64 OUT --map 48 64
     .venv/bin/python docs/results/twin/run_scenes.py policy-pixel+labels-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     .venv/bin/python docs/results/twin/run_scenes.py labels-pixel+policy-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
+    # the checkpoint, never repeating a grasp at a pixel where one failed in the episode:
+    .venv/bin/python docs/results/twin/run_scenes.py no-repeat=pretrained/offline-mv-n3-48x64 OUT --map 48 64
 
 Runs `eval.run.run_episodes` with `default_eval_env()` (17 hard objects, 25 attempts, 640x480,
 96x128) and `make_grasper(method)` on each seed (default 910001-910020) that has no saved episode
@@ -28,7 +30,17 @@ from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
 from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, make_grasper, run_episodes
 
-HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
+HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt", "no-repeat")
+
+
+class NoRepeatGrasper(PolicyGrasper):
+    """A checkpoint that, within an episode, never sends a grasp to a pixel where one already failed
+    (as it does for refused grasps): how much of a score is lost to repeating a failure on an unchanged scene."""
+
+    def outcome(self, scene_seed: int, info: dict) -> None:
+        super().outcome(scene_seed, info)
+        if not info.get("grasp_success", False):
+            self.policy.exclude_pixel(self.policy.last_selection["pixel"][0])
 
 
 def _labels_now(env):
@@ -89,7 +101,10 @@ def main():
     saved.mkdir(parents=True, exist_ok=True)
     if not args.finalize:
         kind, _, path = args.method.partition("=")
-        grasper = HybridGrasper(kind, path) if kind in HYBRIDS else make_grasper(args.method, "cpu", 0)
+        if kind == "no-repeat":
+            grasper = NoRepeatGrasper(path)
+        else:
+            grasper = HybridGrasper(kind, path) if kind in HYBRIDS else make_grasper(args.method, "cpu", 0)
         for seed in seeds:
             path = saved / f"{seed}.pkl"
             if path.exists():

@@ -355,5 +355,5 @@ def test_the_shipped_checkpoints_in_the_repository(repo_id, hf_cache, monkeypatc
     assert sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) <= 15 * 2**20
     with caplog.at_level(logging.WARNING, logger=SHIPPED_LOGGER):
         policy = UncGraspPolicy.from_pretrained(repo_id)
-    assert policy.config.critic == "mv" and policy.config.ensemble_size == 3
+    assert policy.config.critic == ("qr" if "-qr" in repo_id else "mv") and policy.config.ensemble_size == 3
     assert len(fallback_lines(caplog, repo_id)) == 1

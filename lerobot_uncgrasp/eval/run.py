@@ -189,16 +189,21 @@ class LabelsGrasper:
 
         self.config = config or LabelConfig()
 
-    def act(self, env) -> np.ndarray | None:
-        from lerobot_uncgrasp.datasets.labels import best_label_grasp, heuristic_labels
+    def labels(self, env):
+        """The heuristic labels (`GraspLabels`) of the env's current maps, against its empty bin."""
+        from lerobot_uncgrasp.datasets.labels import heuristic_labels
+        from lerobot_uncgrasp.datasets.make_dataset import empty_bin_background
 
         scene = env.unwrapped.scene
-        maps, empty = env.unwrapped.last_maps, scene.empty_bin_maps()
-        background = np.where(empty.mask, empty.height, np.nan).astype(np.float32)
-        labels = heuristic_labels(maps, scene.grid.cell_size, background, self.config)
+        return heuristic_labels(env.unwrapped.last_maps, scene.grid.cell_size, empty_bin_background(scene), self.config)
+
+    def act(self, env) -> np.ndarray | None:
+        from lerobot_uncgrasp.datasets.labels import best_label_grasp
+
+        labels = self.labels(env)
         if labels.q.max() <= 0:
             return None
-        action, _ = best_label_grasp(labels, maps, scene.grid)
+        action, _ = best_label_grasp(labels, env.unwrapped.last_maps, env.unwrapped.scene.grid)
         return action
 
 

@@ -16,8 +16,7 @@ import sys
 import numpy as np
 import torch
 
-from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
-from lerobot_uncgrasp.eval.run import PolicyGrasper, _env_for, default_eval_env
+from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, _env_for, default_eval_env
 
 
 def main() -> None:
@@ -31,9 +30,8 @@ def main() -> None:
     rows = []
     for seed in range(first, first + 20):
         env.reset(seed=seed)
-        scene, maps = env.unwrapped.scene, env.unwrapped.last_maps
-        empty = scene.empty_bin_maps()
-        labels = heuristic_labels(maps, scene.grid.cell_size, np.where(empty.mask, empty.height, np.nan).astype(np.float32), LabelConfig())
+        maps = env.unwrapped.last_maps
+        labels = LabelsGrasper().labels(env)
         with torch.no_grad():
             q = grasper.policy.predict_maps(grasper.preprocessor(maps.to_policy_batch()))["q"][0].numpy()
         valid, objects = maps.mask.astype(bool), labels.objects.astype(bool)

@@ -23,14 +23,13 @@ import json
 import pickle
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
-from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, make_grasper, run_episodes
+from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, default_eval_env, make_grasper, run_episodes
 
-HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt", "no-repeat")
+HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
 
 
 class NoRepeatGrasper(PolicyGrasper):
@@ -41,15 +40,6 @@ class NoRepeatGrasper(PolicyGrasper):
         super().outcome(scene_seed, info)
         if not info.get("grasp_success", False):
             self.policy.exclude_pixel(self.policy.last_selection["pixel"][0])
-
-
-def _labels_now(env):
-    from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
-
-    scene = env.unwrapped.scene
-    maps, empty = env.unwrapped.last_maps, scene.empty_bin_maps()
-    background = np.where(empty.mask, empty.height, np.nan).astype(np.float32)
-    return heuristic_labels(maps, scene.grid.cell_size, background, LabelConfig()), maps, scene.grid
 
 
 class HybridGrasper(PolicyGrasper):
@@ -64,7 +54,7 @@ class HybridGrasper(PolicyGrasper):
     def act(self, env):
         from lerobot_uncgrasp.datasets.labels import best_label_grasp
 
-        labels, maps, grid = _labels_now(env)
+        labels, maps, grid = LabelsGrasper().labels(env), env.unwrapped.last_maps, env.unwrapped.scene.grid
         if self.kind == "policy-pixel+labels-tilt":
             action = super().act(env)
             if action is None:
@@ -87,7 +77,8 @@ class HybridGrasper(PolicyGrasper):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("method", help="oracle | labels | random | a checkpoint | HYBRID=checkpoint, HYBRID one of " + ", ".join(HYBRIDS))
+    p.add_argument("method", help="oracle | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
+                                  "HYBRID one of " + ", ".join(HYBRIDS))
     p.add_argument("out", type=Path)
     p.add_argument("seeds", nargs="?", default=",".join(str(s) for s in range(910001, 910021)))
     p.add_argument("--finalize", action="store_true", help="only aggregate the saved episodes")
@@ -103,8 +94,10 @@ def main():
         kind, _, path = args.method.partition("=")
         if kind == "no-repeat":
             grasper = NoRepeatGrasper(path)
+        elif kind in HYBRIDS:
+            grasper = HybridGrasper(kind, path)
         else:
-            grasper = HybridGrasper(kind, path) if kind in HYBRIDS else make_grasper(args.method, "cpu", 0)
+            grasper = make_grasper(args.method, "cpu", 0)
         for seed in seeds:
             path = saved / f"{seed}.pkl"
             if path.exists():

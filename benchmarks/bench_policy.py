@@ -73,6 +73,10 @@ def main() -> None:
 
     ensemble = UncGraspPolicy(UncGraspConfig(ensemble_size=N, **common)).to(device).eval()
     singles = [UncGraspPolicy(UncGraspConfig(ensemble_size=1, **common)).to(device).eval() for _ in range(N)]
+    # The trunk before issue 12's decision (receptive field 54 cells, three stride-2 levels), as the baseline.
+    old = dict(common, trunk_channels=[16, 32, 48, 64], trunk_blocks=2)
+    old_ensemble = UncGraspPolicy(UncGraspConfig(ensemble_size=N, **old)).to(device).eval()
+    old_singles = [UncGraspPolicy(UncGraspConfig(ensemble_size=1, **old)).to(device).eval() for _ in range(N)]
     preprocessor, _ = make_uncgrasp_pre_post_processors(ensemble.config)
     one = {k: v[0] for k, v in scene(1, args.height, args.width).items()}  # unbatched, as a robot gives it
     train_batch = {k: v.to(device) for k, v in scene(args.batch_size, args.height, args.width).items()}
@@ -83,9 +87,9 @@ def main() -> None:
     def decide(policy):
         return lambda: policy.select_action(preprocessor(dict(one)))
 
-    def decide_sequential():
+    def decide_sequential(policies=singles):
         batch = preprocessor(dict(one))
-        for policy in singles:
+        for policy in policies:
             policy.select_action(batch)
 
     optimizers = {id(p): p.config.get_optimizer_preset().build(p.get_optim_params()) for p in [ensemble, *singles]}
@@ -106,6 +110,7 @@ def main() -> None:
     memory = {"start": peak_memory_mb(device)}
     cases = {
         "decision (preprocess + predict_maps + select), B=1": (decide(ensemble), decide_sequential),
+        "decision, former trunk [16, 32, 48, 64], B=1": (decide(old_ensemble), lambda: decide_sequential(old_singles)),
         f"train step (forward + backward + Adam), B={args.batch_size}": (train_step(ensemble), train_sequential),
     }
     results = {}

@@ -5,10 +5,14 @@
     .venv/bin/python benchmarks/bench_train.py --output=docs/results/speed/bench_train.json
 
 Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train and the learners do):
-  dense/full vs dense/crop     a dense offline step with augmentation, N agents, on the whole map
-                               (the old path) or on `--crop` windows (`--policy.dense_crop`);
-  transition/<map>/full|local  a learner step on grasp transitions (one agent, as the online
-                               learners run), full-map path (`local_transition_loss=False`) or local,
+  dense/old                    the old dense offline step: the former trunk (OLD_TRUNK, receptive
+                               field 54 cells) on the whole map, with augmentation, N agents;
+  dense/full vs dense/crop     the same with today's trunk on the whole map or on `--crop` windows
+                               (the default `--policy.dense_crop`);
+  transition/<map>/old         a learner step on grasp transitions (one agent, as the online learners
+                               run) as it was: the former trunk on the full map;
+  .../old_trunk_local          the former trunk with the local path (crops of its receptive field);
+  .../full|local               today's trunk, full-map path (`local_transition_loss=False`) or local,
                                at the half map and the full map: their ratio is what the map size costs;
   .../nchw                     the same with the channels-first encoder (the old memory layout).
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
@@ -43,6 +47,9 @@ from lerobot_uncgrasp.constants import (
     TARGET_MASK,
     TARGET_Q,
 )
+
+# The trunk and dense path before issue 12's trunk decision: the baseline of every "old" case.
+OLD_TRUNK = dict(trunk_channels=[16, 32, 48, 64], trunk_blocks=2, dense_crop=None)
 
 KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
 
@@ -146,7 +153,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=128)
     ap.add_argument("--batch_size", type=int, default=12)
     ap.add_argument("--ensemble_size", type=int, default=3)
-    ap.add_argument("--crop", type=int, nargs=2, default=[48, 64], help="the dense crop compared with the whole map")
+    ap.add_argument("--crop", type=int, nargs=2, default=[64, 64], help="the dense crop compared with the whole map (the default dense_crop)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
@@ -159,13 +166,16 @@ def main() -> None:
 
     dense = dense_batch(B, H, W)
     cases = {
-        "dense/full": make_step(dense, ensemble_size=N),
+        "dense/old": make_step(dense, ensemble_size=N, **OLD_TRUNK),
+        "dense/full": make_step(dense, ensemble_size=N, dense_crop=None),
         "dense/crop": make_step(dense, ensemble_size=N, dense_crop=list(args.crop)),
-        "dense/full/nchw": make_step(dense, channels_last=False, ensemble_size=N),
+        "dense/full/nchw": make_step(dense, channels_last=False, ensemble_size=N, dense_crop=None),
     }
     for (h, w) in ((h2, w2), (H, W)):
         t = transition_batch(B, h, w)
         learner = dict(ensemble_size=1, bootstrap="none")
+        cases[f"transition/{h}x{w}/old"] = make_step(t, local_transition_loss=False, **OLD_TRUNK, **learner)
+        cases[f"transition/{h}x{w}/old_trunk_local"] = make_step(t, **OLD_TRUNK, **learner)
         cases[f"transition/{h}x{w}/full"] = make_step(t, local_transition_loss=False, **learner)
         cases[f"transition/{h}x{w}/local"] = make_step(t, **learner)
         cases[f"transition/{h}x{w}/full/nchw"] = make_step(t, channels_last=False, local_transition_loss=False, **learner)
@@ -183,16 +193,20 @@ def main() -> None:
         return c[a] / c[b] if a in c and b in c else None
 
     result["ratios_cpu"] = {
+        "dense crop / dense old (old trunk, whole map)": ratio("dense/crop", "dense/old"),
         "dense crop / dense full": ratio("dense/crop", "dense/full"),
+        "dense full / dense old (the trunk alone)": ratio("dense/full", "dense/old"),
         "dense full channels-last / nchw": ratio("dense/full", "dense/full/nchw"),
+        f"transition local / old at {H}x{W}": ratio(f"transition/{H}x{W}/local", f"transition/{H}x{W}/old"),
         f"transition local / full at {H}x{W}": ratio(f"transition/{H}x{W}/local", f"transition/{H}x{W}/full"),
         f"transition local / full at {h2}x{w2}": ratio(f"transition/{h2}x{w2}/local", f"transition/{h2}x{w2}/full"),
         f"transition {H}x{W} / {h2}x{w2}, new (local)": ratio(f"transition/{H}x{W}/local", f"transition/{h2}x{w2}/local"),
-        f"transition {H}x{W} / {h2}x{w2}, old (full, nchw)":
-            ratio(f"transition/{H}x{W}/full/nchw", f"transition/{h2}x{w2}/full/nchw"),
+        f"transition {H}x{W} / {h2}x{w2}, old trunk, local":
+            ratio(f"transition/{H}x{W}/old_trunk_local", f"transition/{h2}x{w2}/old_trunk_local"),
+        f"transition {H}x{W} / {h2}x{w2}, old (old trunk, full map)": ratio(f"transition/{H}x{W}/old", f"transition/{h2}x{w2}/old"),
         f"transition full channels-last / nchw at {H}x{W}": ratio(f"transition/{H}x{W}/full", f"transition/{H}x{W}/full/nchw"),
         "lerobot-train data path / dense crop step": ratio("data/lerobot_train", "dense/crop"),
-        "lerobot-train data path / dense full step": ratio("data/lerobot_train", "dense/full"),
+        "lerobot-train data path / dense old step": ratio("data/lerobot_train", "dense/old"),
         f"learner data path / transition local step at {H}x{W}": ratio("data/learner", f"transition/{H}x{W}/local"),
     }
     result["ratios_cpu"] = {k: v for k, v in result["ratios_cpu"].items() if v is not None}

@@ -107,8 +107,12 @@ class UncGraspConfig(PreTrainedConfig):
     height_scale: float = 0.1  # [m]: the network sees height / height_scale
     normals_smoothing: int = 1  # radius passed to perception.normals_from_height
 
-    # Networks (per agent: an actor trunk and a critic trunk, U-shaped FCNs).
-    trunk_channels: list[int] = field(default_factory=lambda: [16, 32, 48, 64])  # per level, level i at stride 2^i
+    # Networks (per agent: an actor trunk and a critic trunk, U-shaped FCNs). Two stride-2 levels and two
+    # residual blocks see 26 cells (+2 for the normals) around a pixel: 2.7 cup diameters at 96x128, which
+    # the heuristic labels' disc and its surroundings fit in. The former [16, 32, 48, 64] trunk saw 54
+    # cells, the whole 48x64 map, so no crop could make its steps cheaper, and it fitted the labels no
+    # better (docs/results/trunk/report.md).
+    trunk_channels: list[int] = field(default_factory=lambda: [16, 32, 48])  # per level, level i at stride 2^i
     trunk_blocks: int = 2  # residual blocks at the coarsest level
     head_hidden: int = 32  # width of the per-pixel (1x1) heads
 
@@ -117,8 +121,9 @@ class UncGraspConfig(PreTrainedConfig):
     # around it and decodes the full-resolution level at that pixel only (the same loss and gradients;
     # false: the full-map path). `dense_crop` = [rows, cols] trains dense batches on one random crop per
     # sample (after augmentation, which it makes cheaper too) instead of the whole map; null: the whole map.
+    # A map not larger than the crop is used whole (so 48x64 maps train on the whole map).
     local_transition_loss: bool = True
-    dense_crop: list[int] | None = None
+    dense_crop: list[int] | None = field(default_factory=lambda: [64, 64])
 
     # Augmentation of dense batches (lerobot_uncgrasp.policy.augmentation reads these names).
     augmentation: bool = True

@@ -32,10 +32,13 @@ SHIPPED_OFFLINE_MV = "uncgrasp/offline-mv-n3-48x64"  # offline MV ConvSAC, N = 3
 # The same policy after 3000 online steps per agent of epistemic-adaptive UCB (docs/results/online_curve).
 SHIPPED_ONLINE_MV = "uncgrasp/epistemic-adaptive-mv-n3-48x64"
 SHIPPED_OFFLINE_QR = "uncgrasp/offline-qr10-n3-48x64"  # offline QR ConvSAC, 10 quantiles, N = 3, 48x64 maps
+# Offline MV ConvSAC, N = 3, at the paper's 96x128 grid with the default trunk of 26 cells (docs/results/trunk).
+SHIPPED_OFFLINE_MV_96 = "uncgrasp/offline-mv-n3-96x128"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
     SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
     SHIPPED_OFFLINE_QR: "offline-qr10-n3-48x64",
+    SHIPPED_OFFLINE_MV_96: "offline-mv-n3-96x128",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

@@ -78,12 +78,13 @@ def train_offline(output_dir: Path, dataset_root: Path, dataset_repo_id: str, cr
 
 def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, exploration: str, uncertainty: str = "epistemic",
                         schedule: str = "cosine", online_steps: int = 3000, checkpoint_every: int = 500, seed: int = 0,
-                        progress: bool = True, **overrides) -> dict:
+                        progress: bool = True, policy_overrides: list[str] | None = None, **overrides) -> dict:
     """One `uncgrasp-online` run from an offline checkpoint (resumes / skips when already done), exploring
     as `exploration` / `uncertainty` / `schedule` say; a cosine delta decays over the run's `online_steps`.
 
     The method goes into the policy config the way `--policy.exploration=...` typed after
-    `--policy.path` would (its own fields, applied over the checkpoint's config)."""
+    `--policy.path` would (its own fields, applied over the checkpoint's config), and so do
+    `policy_overrides` (["--critic_lr=0.0001", ...]); `overrides` are OnlineConfig fields."""
     from lerobot.configs.policies import PreTrainedConfig
 
     from lerobot_uncgrasp.online.config import OnlineConfig

@@ -1,0 +1,32 @@
+"""Paired difference of two evaluations on the same scenes: per scene, success (and clearing) of A minus B,
+mean and 95 % CI (Student t) over the scenes they share. Same scenes, so the scene-to-scene spread that
+widens each run's own interval cancels.
+
+    .venv/bin/python docs/results/online96/paired.py EVAL_A EVAL_B
+"""
+
+from __future__ import annotations
+
+import pickle
+import sys
+from pathlib import Path
+
+from lerobot_uncgrasp.eval.metrics import ci95
+
+
+def episodes(folder: str) -> dict:
+    return {e.scene_seed: e for e in (pickle.loads(p.read_bytes()) for p in Path(folder, "episodes").glob("*.pkl"))}
+
+
+def main(a: str, b: str) -> None:
+    ea, eb = episodes(a), episodes(b)
+    seeds = sorted(set(ea) & set(eb))
+    for name in ("grasp_success_rate", "clearing_rate"):
+        d = [getattr(ea[s], name) - getattr(eb[s], name) for s in seeds]
+        print(f"{name}: {100 * sum(d) / len(d):+.1f} ± {100 * ci95(d):.1f} points over {len(seeds)} scenes")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    main(*sys.argv[1:])

@@ -16,6 +16,7 @@ import statistics
 import time
 
 import torch
+from bench_train import OLD_TRUNK  # benchmarks/ is the script's folder, so on sys.path
 from tqdm import tqdm
 
 from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
@@ -73,8 +74,7 @@ def main() -> None:
 
     ensemble = UncGraspPolicy(UncGraspConfig(ensemble_size=N, **common)).to(device).eval()
     singles = [UncGraspPolicy(UncGraspConfig(ensemble_size=1, **common)).to(device).eval() for _ in range(N)]
-    # The trunk before issue 12's decision (receptive field 54 cells, three stride-2 levels), as the baseline.
-    old = dict(common, trunk_channels=[16, 32, 48, 64], trunk_blocks=2)
+    old = dict(common, **OLD_TRUNK)  # the trunk before issue 12's decision, as the baseline
     old_ensemble = UncGraspPolicy(UncGraspConfig(ensemble_size=N, **old)).to(device).eval()
     old_singles = [UncGraspPolicy(UncGraspConfig(ensemble_size=1, **old)).to(device).eval() for _ in range(N)]
     preprocessor, _ = make_uncgrasp_pre_post_processors(ensemble.config)

@@ -7,19 +7,17 @@ widens each run's own interval cancels.
 
 from __future__ import annotations
 
-import pickle
 import sys
 from pathlib import Path
 
-from lerobot_uncgrasp.eval.metrics import ci95
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
+from run_scenes import saved_episodes  # noqa: E402
 
-
-def episodes(folder: str) -> dict:
-    return {e.scene_seed: e for e in (pickle.loads(p.read_bytes()) for p in Path(folder, "episodes").glob("*.pkl"))}
+from lerobot_uncgrasp.eval.metrics import ci95  # noqa: E402
 
 
 def main(a: str, b: str) -> None:
-    ea, eb = episodes(a), episodes(b)
+    ea, eb = saved_episodes(a), saved_episodes(b)
     seeds = sorted(set(ea) & set(eb))
     for name in ("grasp_success_rate", "clearing_rate"):
         d = [getattr(ea[s], name) - getattr(eb[s], name) for s in seeds]

@@ -9,15 +9,17 @@ Each EVAL_DIR is a `docs/results/twin/run_scenes.py` output (episodes/*.pkl); OU
 from __future__ import annotations
 
 import json
-import pickle
 import sys
 from pathlib import Path
 
-from lerobot_uncgrasp.eval.metrics import aggregate
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
+from run_scenes import saved_episodes  # noqa: E402
+
+from lerobot_uncgrasp.eval.metrics import aggregate  # noqa: E402
 
 
 def main(out: str, *folders: str) -> None:
-    episodes = [pickle.loads(p.read_bytes()) for f in folders for p in sorted(Path(f, "episodes").glob("*.pkl"))]
+    episodes = [e for f in folders for _, e in sorted(saved_episodes(f).items())]
     metrics = {"sources": list(folders), **aggregate(episodes)}
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=1))

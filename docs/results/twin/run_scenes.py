@@ -75,6 +75,11 @@ class HybridGrasper(PolicyGrasper):
         pass  # the labels half has no memory of refusals; the labels policy has none either
 
 
+def saved_episodes(out: Path) -> dict[int, object]:
+    """The `EpisodeResult`s saved under OUT/episodes/ by a run of this script, by scene seed."""
+    return {int(p.stem): pickle.loads(p.read_bytes()) for p in Path(out, "episodes").glob("*.pkl")}
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("method", help="oracle | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
@@ -105,7 +110,8 @@ def main():
             episode = run_episodes(grasper, env_cfg, [seed], 1, None, 0, args.method, progress=False)[0]
             path.write_bytes(pickle.dumps(episode))
             print(seed, episode.attempts, episode.successes, episode.objects_total, episode.objects_removed, flush=True)
-    episodes = [pickle.loads((saved / f"{s}.pkl").read_bytes()) for s in seeds if (saved / f"{s}.pkl").exists()]
+    found = saved_episodes(args.out)
+    episodes = [found[s] for s in seeds if s in found]
     metrics = {"method": args.method, "policy_path": args.method, "task": env_cfg.task, "num_objects": env_cfg.num_objects,
                "max_attempts": env_cfg.max_attempts, "scene_seeds": [e.scene_seed for e in episodes], "repeats": 1,
                **aggregate(episodes)}

@@ -85,7 +85,9 @@ def checkpoint(tmp_path) -> Path:
     (ckpt.parent / "training_state" / "online_state.json").write_text(json.dumps({"step": 500, "grasps": 812, "replay": [1, 2]}))
     policy_cfg = {"type": "uncgrasp", "num_agents": 3, "critic": "mv", "uncertainty": "epistemic", "delta_schedule": "cosine"}
     (ckpt / "config.json").write_text(json.dumps(policy_cfg))
-    (ckpt / "train_config.json").write_text(json.dumps({"steps": 500, "batch_size": 12, "dataset": {"repo_id": "user/grasps"}}))
+    train_cfg = {"steps": 500, "batch_size": 12, "output_dir": str(tmp_path / "run"),
+                 "dataset": {"repo_id": "user/grasps", "root": str(tmp_path / "datasets" / "grasps")}}
+    (ckpt / "train_config.json").write_text(json.dumps(train_cfg))
     (ckpt / "policy_preprocessor.json").write_text(json.dumps({"name": "policy_preprocessor", "steps": []}))
     save_file({"actor.weight": torch.arange(12.0).reshape(3, 4)}, str(ckpt / "model.safetensors"))
     (tmp_path / "run" / "checkpoints" / "last").symlink_to("000500")
@@ -129,8 +131,13 @@ def test_checkpoint_round_trip_through_local_folders_in_hub_layout(checkpoint, t
     assert "- Training steps: 500" in card and "| online_run.grasps | 812 |" in card
     pulled = pull_checkpoint(staged)
     src = find_pretrained_model(checkpoint)
-    for name in ("config.json", "model.safetensors", "train_config.json"):
+    for name in ("config.json", "model.safetensors"):
         assert (pulled / name).read_bytes() == (src / name).read_bytes()
+    # The publisher's local folders are not published; everything else of the training config is.
+    published, local = json.loads((pulled / "train_config.json").read_text()), json.loads((src / "train_config.json").read_text())
+    assert published["dataset"] == {"repo_id": "user/grasps", "root": None} and published["output_dir"] is None
+    assert {k: v for k, v in published.items() if k not in ("dataset", "output_dir")} == {
+        k: v for k, v in local.items() if k not in ("dataset", "output_dir")}
 
 
 def test_dataset_round_trip_through_local_folders_in_hub_layout(dataset_root, tmp_path):

@@ -27,6 +27,7 @@ from lerobot_uncgrasp.hub.verify import CHECKPOINT_REQUIRED, check_local_path, v
 logger = logging.getLogger(__name__)
 
 CHECKPOINT_PATTERNS = ("*.json", "*.safetensors", "*.md", "*.yaml")
+TRAIN_CONFIG = "train_config.json"  # lerobot-train's config beside the weights
 DATASET_REQUIRED = ("meta/info.json",)
 SHIPPED_RETRIES = 1  # at most this many retries before a shipped repo id falls back to its shipped copy
 
@@ -66,6 +67,8 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
         for f in src.glob(pattern):
             if f.is_file() and f.name != "README.md":
                 shutil.copy2(f, out / f.name)
+    if (out / TRAIN_CONFIG).is_file():
+        (out / TRAIN_CONFIG).write_text(json.dumps(portable_train_config(_read_json(out / TRAIN_CONFIG)), indent=4))
     if metrics:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
     # A lerobot-train / uncgrasp-online checkpoint keeps its step (and the online run's state) beside pretrained_model/.
@@ -74,6 +77,17 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
     online = {k: v for k, v in _read_json(state_dir / "online_state.json").items() if isinstance(v, int | float | str | bool)}
     card_metrics = {**({"online_run": online} if online else {}), **(metrics or {})}
     (out / "README.md").write_text(render_model_card(out, repo_id, card_metrics, step=step))
+    return out
+
+
+def portable_train_config(config: dict) -> dict:
+    """A `train_config.json` as it may be published: the publisher's local folders (the dataset's
+    `root`, the run's `output_dir`) become null, so that the dataset resolves by its repo id."""
+    out = dict(config)
+    if isinstance(out.get("dataset"), dict) and out["dataset"].get("root") is not None:
+        out["dataset"] = {**out["dataset"], "root": None}
+    if out.get("output_dir") is not None:
+        out["output_dir"] = None
     return out
 
 

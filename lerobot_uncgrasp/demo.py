@@ -25,7 +25,7 @@ from pathlib import Path
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, run_online_strategy, write_comparison
 from lerobot_uncgrasp.eval.plots import plot_per_class
-from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV, SHIPPED_ONLINE_MV
+from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
 logger = logging.getLogger(__name__)
@@ -38,7 +38,7 @@ PAPER_SCALE_METHOD = "epistemic adaptive, 3000 steps (shipped)"
 # A value the user gives is kept either way. Evaluation scenes come from the twin benchmark's held-out
 # range (docs/results/twin): never used for training or by the tests.
 SCALES = {
-    "demo": {"online_steps": 60, "checkpoint_every": 30, "eval_scene_seeds": [910001, 910002, 910003, 910004],
+    "demo": {"online_steps": 300, "checkpoint_every": 150, "eval_scene_seeds": [910001, 910002, 910003, 910004],
              "eval_num_objects": 10, "eval_max_attempts": 12},
     "quick": {"online_steps": 12, "checkpoint_every": 6, "eval_scene_seeds": [910001],
               "eval_num_objects": 4, "eval_max_attempts": 3},
@@ -49,10 +49,10 @@ SCALES = {
 class DemoConfig:
     output_dir: Path = Path("outputs/demo")
     quick: bool = False  # the quick scale for every field left unset (see SCALES)
-    policy_path: str = SHIPPED_OFFLINE_MV  # a Hub repo id, a shipped id, or a local pretrained_model folder
+    policy_path: str = SHIPPED_OFFLINE_MV_96_MIXED  # a Hub repo id, a shipped id, or a local pretrained_model folder
     # The same policy after the paper's 3000 online steps (hours here, so shipped, with the command that
     # made it): evaluated on the same bins, it shows the gain that the demo's few minutes cannot. None: skip.
-    paper_scale_path: str | None = SHIPPED_ONLINE_MV
+    paper_scale_path: str | None = SHIPPED_ONLINE_MV_96
     camera_height: int = 480  # the camera the shipped policy was trained with
     camera_width: int = 640
     online_steps: int | None = None  # per learner, at 6 steps per grasp
@@ -157,11 +157,11 @@ def run_demo(cfg: DemoConfig) -> Path:
         "half-widths (Student t).", "",
         f"After {cfg.online_steps} online steps (this run): " + _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
         *([f"After 3000 online steps (`{cfg.paper_scale_path}`, loaded from `{paper_dir}`; made by the command in "
-           "docs/results/online_curve/report.md): "
+           "docs/results/mixed96/report.md): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
-        "The paper's gain needs 3000 online steps per agent (12 min on 2 cores at 48×64 with 17-object bins); this demo "
-        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide: docs/results/online_curve measures "
-        "the curve on 20 scenes.", "",
+        "The paper's gain needs 3000 online steps per agent (6 min on 2 cores at 96×128 with 17-object bins); this demo "
+        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide: docs/results/mixed96 measures "
+        "3000 steps on 20 scenes and 3 seeds.", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

@@ -35,14 +35,17 @@ SHIPPED_OFFLINE_QR = "uncgrasp/offline-qr10-n3-48x64"  # offline QR ConvSAC, 10 
 # Offline MV ConvSAC, N = 3, at the paper's 96x128 grid with the default trunk of 26 cells (docs/results/trunk).
 SHIPPED_OFFLINE_MV_96 = "uncgrasp/offline-mv-n3-96x128"
 # The same at 96x128 with a 1-block trunk (receptive field 18 cells), pretrained on mixed bins (regular and hard
-# kinds) instead of regular ones only (docs/results/pretrain_mixed).
+# kinds) instead of regular ones only (docs/results/mixed96).
 SHIPPED_OFFLINE_MV_96_MIXED = "uncgrasp/offline-mv-n3-96x128-mixed"
+# Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it (docs/results/mixed96).
+SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
     SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
     SHIPPED_OFFLINE_QR: "offline-qr10-n3-48x64",
     SHIPPED_OFFLINE_MV_96: "offline-mv-n3-96x128",
     SHIPPED_OFFLINE_MV_96_MIXED: "offline-mv-n3-96x128-mixed",
+    SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

@@ -8,6 +8,9 @@
     .venv/bin/python docs/results/twin/run_scenes.py labels-pixel+policy-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     # the checkpoint, never repeating a grasp at a pixel where one failed in the episode:
     .venv/bin/python docs/results/twin/run_scenes.py no-repeat=pretrained/offline-mv-n3-48x64 OUT --map 48 64
+    # ... nor within a cup radius of one, and the labels likewise:
+    .venv/bin/python docs/results/twin/run_scenes.py no-repeat-disc=pretrained/offline-mv-n3-96x128-mixed OUT
+    .venv/bin/python docs/results/twin/run_scenes.py labels-no-repeat-disc OUT
 
 Runs `eval.run.run_episodes` with `default_eval_env()` (17 hard objects, 25 attempts, 640x480,
 96x128) and `make_grasper(method)` on each seed (default 910001-910020) that has no saved episode
@@ -23,8 +26,10 @@ import json
 import pickle
 from pathlib import Path
 
+import numpy as np
 import torch
 
+from lerobot_uncgrasp.datasets.labels import LabelConfig
 from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
 from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, default_eval_env, make_grasper, run_episodes
@@ -40,6 +45,56 @@ class NoRepeatGrasper(PolicyGrasper):
         super().outcome(scene_seed, info)
         if not info.get("grasp_success", False):
             self.policy.exclude_pixel(self.policy.last_selection["pixel"][0])
+
+
+def cup_disc(center: tuple[int, int], shape: tuple[int, int], radius_cells: float) -> np.ndarray:
+    """(H, W) bool: the cells within `radius_cells` of `center` (row, col)."""
+    rows, cols = np.ogrid[:shape[0], :shape[1]]
+    return (rows - center[0]) ** 2 + (cols - center[1]) ** 2 <= radius_cells**2
+
+
+def cup_radius_cells(env) -> float:
+    return 0.5 * LabelConfig().cup_diameter / env.unwrapped.scene.grid.cell_size
+
+
+class NoRepeatDiscGrasper(PolicyGrasper):
+    """A checkpoint that, within an episode, never sends a grasp within a cup radius of one that failed:
+    how much of a score is lost to a greedy policy retrying a failed spot a push did not change."""
+
+    def act(self, env):
+        self._radius, self._shape = cup_radius_cells(env), env.unwrapped.last_maps.mask.shape
+        return super().act(env)
+
+    def outcome(self, scene_seed: int, info: dict) -> None:
+        super().outcome(scene_seed, info)
+        if not info.get("grasp_success", False):
+            r, c = (int(v) for v in self.policy.last_selection["pixel"][0].tolist())
+            for rr, cc in zip(*np.nonzero(cup_disc((r, c), self._shape, self._radius)), strict=True):
+                self.policy.exclude_pixel((int(rr), int(cc)))
+
+
+class LabelsNoRepeatDiscGrasper(LabelsGrasper):
+    """The heuristic labels under the same rule as `NoRepeatDiscGrasper`."""
+
+    def new_episode(self) -> None:
+        self.excluded, self.last_pixel = None, None
+
+    def act(self, env):
+        from lerobot_uncgrasp.datasets.labels import best_label_grasp
+
+        labels = self.labels(env)
+        if self.excluded is not None:
+            labels.q = np.where(self.excluded, 0.0, labels.q).astype(np.float32)
+        if labels.q.max() <= 0:
+            return None
+        action, self.last_pixel = best_label_grasp(labels, env.unwrapped.last_maps, env.unwrapped.scene.grid)
+        self._radius, self._shape = cup_radius_cells(env), labels.q.shape
+        return action
+
+    def outcome(self, scene_seed: int, info: dict) -> None:
+        if not info.get("grasp_success", False) and self.last_pixel is not None:
+            disc = cup_disc(self.last_pixel, self._shape, self._radius)
+            self.excluded = disc if self.excluded is None else self.excluded | disc
 
 
 class HybridGrasper(PolicyGrasper):
@@ -99,6 +154,10 @@ def main():
         kind, _, path = args.method.partition("=")
         if kind == "no-repeat":
             grasper = NoRepeatGrasper(path)
+        elif kind == "no-repeat-disc":
+            grasper = NoRepeatDiscGrasper(path)
+        elif kind == "labels-no-repeat-disc":
+            grasper = LabelsNoRepeatDiscGrasper()
         elif kind in HYBRIDS:
             grasper = HybridGrasper(kind, path)
         else:

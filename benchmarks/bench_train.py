@@ -14,7 +14,9 @@ Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train a
   .../old_trunk_local          the former trunk with the local path (crops of its receptive field);
   .../full|local               today's trunk, full-map path (`local_transition_loss=False`) or local,
                                at the half map and the full map: their ratio is what the map size costs;
-  .../nchw                     the same with the channels-first encoder (the old memory layout).
+  .../nchw                     the same with the channels-first encoder (the old memory layout);
+  .../local/ensemble           the N agents' learner steps as one vectorised step (at the full map), against
+                               N one-agent steps; .../blocks1 the same with a 1-block trunk.
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
 (`LeRobotDataset.__getitem__`: maps, targets and the camera frames it stores), collating, and the
 policy's preprocessor, in this process (as with --num_workers=0); and the learners' data path
@@ -179,6 +181,14 @@ def main() -> None:
         cases[f"transition/{h}x{w}/full"] = make_step(t, local_transition_loss=False, **learner)
         cases[f"transition/{h}x{w}/local"] = make_step(t, **learner)
         cases[f"transition/{h}x{w}/full/nchw"] = make_step(t, channels_last=False, local_transition_loss=False, **learner)
+    # The N agents as one vectorised step on their (bootstrap-weighted) transitions, in the layout an N-member
+    # trunk uses (channels-first), against N one-agent learner steps ("local" above).
+    t = transition_batch(B, H, W)
+    cases[f"transition/{H}x{W}/local/ensemble"] = make_step(t, channels_last=False, ensemble_size=N)
+    for blocks in (1,):  # the trunk of pretrained/offline-mv-n3-96x128-mixed
+        cases[f"transition/{H}x{W}/local/blocks{blocks}"] = make_step(t, trunk_blocks=blocks, **learner)
+        cases[f"transition/{H}x{W}/local/ensemble/blocks{blocks}"] = make_step(t, channels_last=False, ensemble_size=N,
+                                                                                trunk_blocks=blocks)
     features = None
     if args.dataset_root:
         data_cases, features = data_path_cases(args.dataset_root, B, H, W)
@@ -208,6 +218,14 @@ def main() -> None:
         "lerobot-train data path / dense crop step": ratio("data/lerobot_train", "dense/crop"),
         "lerobot-train data path / dense old step": ratio("data/lerobot_train", "dense/old"),
         f"learner data path / transition local step at {H}x{W}": ratio("data/learner", f"transition/{H}x{W}/local"),
+        f"transition local, vectorised N = {N} / {N} sequential agents at {H}x{W}":
+            ratio(f"transition/{H}x{W}/local/ensemble", f"transition/{H}x{W}/local") and
+            ratio(f"transition/{H}x{W}/local/ensemble", f"transition/{H}x{W}/local") / N,
+        f"transition local, vectorised N = {N} / {N} sequential agents at {H}x{W}, 1-block trunk":
+            ratio(f"transition/{H}x{W}/local/ensemble/blocks1", f"transition/{H}x{W}/local/blocks1") and
+            ratio(f"transition/{H}x{W}/local/ensemble/blocks1", f"transition/{H}x{W}/local/blocks1") / N,
+        f"transition local, 1-block / default trunk at {H}x{W}":
+            ratio(f"transition/{H}x{W}/local/blocks1", f"transition/{H}x{W}/local"),
     }
     result["ratios_cpu"] = {k: v for k, v in result["ratios_cpu"].items() if v is not None}
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -15,6 +15,10 @@ Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train a
   .../full|local               today's trunk, full-map path (`local_transition_loss=False`) or local,
                                at the half map and the full map: their ratio is what the map size costs;
   .../nchw                     the same with the channels-first encoder (the old memory layout);
+  dense/crop/ensemble          dense/crop in the layout an N-member trunk uses (channels-first; the cases
+                               above force the channels-last encoder on every trunk);
+  dense/crop/agent[/blocks1]   one agent's dense step on the crops, N of them against dense/crop/ensemble
+                               (dense/crop/blocks1: the same with a 1-block trunk);
   .../local/ensemble           the N agents' learner steps as one vectorised step (at the full map), against
                                N one-agent steps; .../blocks1 the same with a 1-block trunk.
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
@@ -172,6 +176,11 @@ def main() -> None:
         "dense/full": make_step(dense, ensemble_size=N, dense_crop=None),
         "dense/crop": make_step(dense, ensemble_size=N, dense_crop=list(args.crop)),
         "dense/full/nchw": make_step(dense, channels_last=False, ensemble_size=N, dense_crop=None),
+        # One agent's dense step on the same crops: N of them against the vectorised N-agent step.
+        "dense/crop/ensemble": make_step(dense, channels_last=False, ensemble_size=N, dense_crop=list(args.crop)),
+        "dense/crop/agent": make_step(dense, ensemble_size=1, bootstrap="none", dense_crop=list(args.crop)),
+        "dense/crop/blocks1": make_step(dense, channels_last=False, ensemble_size=N, dense_crop=list(args.crop), trunk_blocks=1),
+        "dense/crop/agent/blocks1": make_step(dense, ensemble_size=1, bootstrap="none", dense_crop=list(args.crop), trunk_blocks=1),
     }
     for (h, w) in ((h2, w2), (H, W)):
         t = transition_batch(B, h, w)
@@ -218,6 +227,10 @@ def main() -> None:
         "lerobot-train data path / dense crop step": ratio("data/lerobot_train", "dense/crop"),
         "lerobot-train data path / dense old step": ratio("data/lerobot_train", "dense/old"),
         f"learner data path / transition local step at {H}x{W}": ratio("data/learner", f"transition/{H}x{W}/local"),
+        f"dense crop, vectorised N = {N} / {N} sequential agents": ratio("dense/crop/ensemble", "dense/crop/agent") and
+            ratio("dense/crop/ensemble", "dense/crop/agent") / N,
+        f"dense crop, vectorised N = {N} / {N} sequential agents, 1-block trunk":
+            ratio("dense/crop/blocks1", "dense/crop/agent/blocks1") and ratio("dense/crop/blocks1", "dense/crop/agent/blocks1") / N,
         f"transition local, vectorised N = {N} / {N} sequential agents at {H}x{W}":
             ratio(f"transition/{H}x{W}/local/ensemble", f"transition/{H}x{W}/local") and
             ratio(f"transition/{H}x{W}/local/ensemble", f"transition/{H}x{W}/local") / N,

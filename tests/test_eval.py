@@ -177,3 +177,20 @@ def test_oracle_stops_after_two_blind_presses_in_a_row(monkeypatch):
     env = type("Env", (), {"unwrapped": type("U", (), {"scene": None})()})()
     acted = [grasper.act(env) is not None for _ in range(6)]
     assert acted == [True, True, True, True, True, False]
+
+
+def test_an_online_run_gets_the_method_and_the_policy_overrides_over_the_checkpoints_config(tmp_path, tiny_checkpoint, monkeypatch):
+    """`run_online_strategy(policy_overrides=...)` reaches the learners' policy config (it once was dropped, so a
+    run asked for lr 1e-4 trained at the checkpoint's lr); the online loop itself is tested in test_online_run.py."""
+    import lerobot_uncgrasp.online.run as online_run
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.eval.pipeline import run_online_strategy
+
+    seen = {}
+    monkeypatch.setattr(online_run, "run_online", lambda cfg: seen.setdefault("cfg", cfg) and {})
+    run_online_strategy(tmp_path / "run", tiny_checkpoint, UncGraspBinEnvConfig(**TINY_ENV), "ucb", "aleatoric", "cosine",
+                        online_steps=30, checkpoint_every=10, policy_overrides=["--actor_lr=0.0001", "--critic_lr=0.0002"])
+    policy = seen["cfg"].policy
+    assert (policy.actor_lr, policy.critic_lr) == (1e-4, 2e-4)
+    assert (policy.exploration, policy.uncertainty, policy.ucb_schedule, policy.ucb_schedule_steps) == ("ucb", "aleatoric", "cosine", 30)
+    assert (policy.trunk_channels, policy.trunk_blocks) == ([8, 16], 1)  # the rest is the checkpoint's

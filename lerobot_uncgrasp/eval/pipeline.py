@@ -92,7 +92,7 @@ def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, exploratio
 
     method = [f"--exploration={exploration}", f"--uncertainty={uncertainty}", f"--ucb_schedule={schedule}",
               f"--ucb_schedule_steps={online_steps}"]
-    policy_cfg = PreTrainedConfig.from_pretrained(str(policy_path), cli_overrides=method)
+    policy_cfg = PreTrainedConfig.from_pretrained(str(policy_path), cli_overrides=[*method, *(policy_overrides or [])])
     policy_cfg.pretrained_path = Path(policy_path)
     cfg = OnlineConfig(policy=policy_cfg, env=env_cfg, output_dir=Path(output_dir), online_steps=online_steps,
                        checkpoint_every=checkpoint_every, seed=seed, progress=progress, **overrides)

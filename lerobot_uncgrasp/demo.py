@@ -160,8 +160,8 @@ def run_demo(cfg: DemoConfig) -> Path:
            "docs/results/mixed96/report.md): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
         "The paper's gain needs 3000 online steps per agent (6 min on 2 cores at 96×128 with 17-object bins); this demo "
-        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide: docs/results/mixed96 measures "
-        "3000 steps on 20 scenes and 3 seeds.", "",
+        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide. docs/results/mixed96 measures "
+        "3000 steps on 20 held-out scenes over several runs, and finds no gain over the offline policy yet (issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

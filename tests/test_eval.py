@@ -55,6 +55,24 @@ def test_per_class_and_calibration_by_hand():
     assert "per_class" not in aggregate([EpisodeResult(scene_seed=3, repeat=0, attempts=1, outcomes=[0], attempt_classes=[""])])
 
 
+def test_failure_verdicts_count_by_kind_per_class():
+    from lerobot_uncgrasp.eval.metrics import failure_verdict
+
+    assert failure_verdict(True, "whatever") == "held"
+    assert failure_verdict(False, "tore off during the lift (peak load 1.31 of the vacuum's hold)") == "tore off during the lift"
+    assert failure_verdict(False, "approach 36 deg off the surface normal") == failure_verdict(False, "approach 41 deg off the surface normal")
+    assert failure_verdict(False, None) == ""
+    a = EpisodeResult(scene_seed=1, repeat=0, attempts=4, successes=1, outcomes=[1, 0, 0, 0],
+                      attempt_classes=["curved", "curved", "", "curved"],
+                      attempt_verdicts=["held", "rim overhangs the surface", "lip lands on the bin", "rim overhangs the surface"])
+    b = EpisodeResult(scene_seed=2, repeat=0, attempts=1, outcomes=[0], attempt_classes=["irregular"], attempt_verdicts=[""])
+    m = aggregate([a, b])
+    assert m["verdicts_by_class"] == {"curved": {"rim overhangs the surface": 2, "held": 1}, "none": {"lip lands on the bin": 1}}
+    assert list(m["verdicts_by_class"]["curved"]) == ["rim overhangs the surface", "held"]  # most frequent first
+    assert "attempt_verdicts" not in a.row()
+    assert "verdicts_by_class" not in aggregate([b])
+
+
 def test_normalise_ignores_invalid_pixels():
     m = np.array([[1.0, 3.0], [100.0, 2.0]])
     mask = np.array([[True, True], [False, True]])
@@ -93,6 +111,10 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
         assert sum(c["attempts"] for c in per_class.values()) == m["attempts"]  # "none": aimed at no object
         assert sum(c["successes"] for c in per_class.values()) == m["successes"]
         assert (out / "per_class.png").stat().st_size > 0
+        # Every attempt has the twin's verdict: held exactly as often as the grasps succeeded.
+        verdicts = m["verdicts_by_class"]
+        assert sum(sum(v.values()) for v in verdicts.values()) == m["attempts"]
+        assert sum(v.get("held", 0) for v in verdicts.values()) == m["successes"]
         assert json.loads((out / "metrics.json").read_text())["attempts"] == m["attempts"]
         with open(out / "episodes.csv") as f:
             assert len(list(csv.DictReader(f))) == 1

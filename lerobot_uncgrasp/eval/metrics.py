@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -33,6 +34,8 @@ class EpisodeResult:
     objects_picked: int | None = None  # carried out by held grasps (None: the env does not say; then total - remaining)
     outcomes: list[int] = field(default_factory=list)  # 1/0 per attempt, in order
     attempt_classes: list[str] = field(default_factory=list)  # per attempt: the target's object class ("" unknown)
+    # Per attempt: "held", or why it failed (`failure_verdict` of the env's failure_reason; "" unknown).
+    attempt_verdicts: list[str] = field(default_factory=list)
     objects_total_by_class: dict[str, int] = field(default_factory=dict)
     objects_picked_by_class: dict[str, int] = field(default_factory=dict)
     # Per attempt, where the grasper predicts one (the oracle): predicted lift load over the vacuum's
@@ -56,7 +59,7 @@ class EpisodeResult:
 
     def row(self) -> dict:
         d = asdict(self)
-        for key in ("outcomes", "attempt_classes", "objects_total_by_class", "objects_picked_by_class", "predicted_load",
+        for key in ("outcomes", "attempt_classes", "attempt_verdicts", "objects_total_by_class", "objects_picked_by_class", "predicted_load",
                     "predicted_hold"):
             d.pop(key)
         d.update(objects_removed=self.objects_removed, grasp_success_rate=self.grasp_success_rate, clearing_rate=self.clearing_rate)
@@ -109,6 +112,34 @@ def per_class(episodes: list[EpisodeResult]) -> dict[str, dict]:
     return out
 
 
+HELD = "held"
+REFUSED = "refused by the cell"
+
+
+def failure_verdict(success: bool, reason: str | None) -> str:
+    """One attempt's verdict for counting: "held", or the env's failure reason without its figures
+    ("approach 36 deg off the surface normal" and "... 41 deg ..." count together; "" unknown)."""
+    if success:
+        return HELD
+    reason = re.sub(r"\s*\(.*", "", str(reason or "")).strip()
+    return re.sub(r"approach \d+ deg off", "approach too far off", reason)
+
+
+def verdicts_by_class(episodes: list[EpisodeResult]) -> dict[str, dict[str, int]] | None:
+    """{object class: {verdict: attempts}} over every attempt with a known verdict, most frequent first
+    (attempts aimed at no object: class "none"). None when no attempt has one."""
+    counts: dict[str, dict[str, int]] = {}
+    for e in episodes:
+        # getattr: episodes pickled before verdicts were recorded have none.
+        for cls, v in zip(e.attempt_classes, getattr(e, "attempt_verdicts", []), strict=False):
+            if v:
+                by = counts.setdefault(cls or NO_OBJECT, {})
+                by[v] = by.get(v, 0) + 1
+    if not counts:
+        return None
+    return {c: dict(sorted(by.items(), key=lambda kv: -kv[1])) for c, by in sorted(counts.items())}
+
+
 CALIBRATION_BINS = ((0.0, 0.25), (0.25, 0.5), (0.5, 0.75), (0.75, 1.0), (1.0, math.inf))
 
 
@@ -141,6 +172,9 @@ def aggregate(episodes: list[EpisodeResult]) -> dict:
     extra = {}
     if any(any(e.attempt_classes) or e.objects_total_by_class for e in episodes):
         extra["per_class"] = per_class(episodes)
+    verdicts = verdicts_by_class(episodes)
+    if verdicts is not None:
+        extra["verdicts_by_class"] = verdicts
     cal = calibration(episodes)
     if cal is not None:
         extra["calibration"] = cal

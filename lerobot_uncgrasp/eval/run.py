@@ -32,7 +32,14 @@ from tqdm import tqdm
 
 from lerobot_uncgrasp.cli import policy_config_from_path
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
-from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, write_episodes_csv, write_rows_csv
+from lerobot_uncgrasp.eval.metrics import (
+    REFUSED,
+    EpisodeResult,
+    aggregate,
+    failure_verdict,
+    write_episodes_csv,
+    write_rows_csv,
+)
 from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure, plot_per_class
 from lerobot_uncgrasp.registry import register_all
 
@@ -295,6 +302,12 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                 ep.objects_remaining = int(info["objects_remaining"])
                 ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
                 ep.attempt_classes.append(str(info.get("object_class", "")))
+                success = bool(info.get("grasp_success", reward > 0))
+                if info.get("refused"):
+                    ep.attempt_verdicts.append(REFUSED)
+                else:
+                    known = success or "failure_reason" in info
+                    ep.attempt_verdicts.append(failure_verdict(success, info.get("failure_reason")) if known else "")
                 if "objects_picked" in info:
                     ep.objects_picked = int(info["objects_picked"])
                     ep.objects_picked_by_class = dict(info.get("objects_picked_by_class", {}))

@@ -62,6 +62,8 @@ def test_failure_verdicts_count_by_kind_per_class():
     assert failure_verdict(False, "tore off during the lift (peak load 1.31 of the vacuum's hold)") == "tore off during the lift"
     assert failure_verdict(False, "approach 36 deg off the surface normal") == failure_verdict(False, "approach 41 deg off the surface normal")
     assert failure_verdict(False, None) == ""
+    assert failure_verdict(False, "rim overhangs the surface (an edge or a gap under the lip)") == (
+        "rim overhangs the surface (an edge or a gap under the lip)")
     a = EpisodeResult(scene_seed=1, repeat=0, attempts=4, successes=1, outcomes=[1, 0, 0, 0],
                       attempt_classes=["curved", "curved", "", "curved"],
                       attempt_verdicts=["held", "rim overhangs the surface", "lip lands on the bin", "rim overhangs the surface"])

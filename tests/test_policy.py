@@ -196,6 +196,32 @@ def test_greedy_and_ucb_pick_the_argmax_of_their_maps():
     torch.testing.assert_close(sel["uncertainty"], maps["v_epistemic"].reshape(3, -1).gather(1, flat[:, None])[:, 0])
 
 
+def test_pick_erosion_ranks_a_pixel_by_its_worst_neighbour():
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import eroded_score
+
+    score = torch.zeros(1, 6, 8)
+    score[0, 1:4, 1:4] = 0.8  # a plateau, 3 x 3
+    score[0, 2, 6] = 1.0  # a lone peak at the edge of the map
+    valid = torch.ones(1, 6, 8, dtype=torch.bool)
+    assert int(score.flatten().argmax()) == 2 * 8 + 6
+    eroded = eroded_score(score, valid, 1)
+    assert eroded[0, 2, 2] == pytest.approx(0.8) and eroded[0, 2, 6] == 0.0
+    assert int(eroded.flatten().argmax()) == 2 * 8 + 2  # the plateau's centre
+    valid[0, 1, 1] = False  # an invalid cell counts as the map's lowest valid score
+    assert eroded_score(score, valid, 1)[0, 2, 2] == 0.0
+
+    policy = make_policy(pick_erosion=2)
+    batch = random_maps(B=2)
+    with torch.no_grad():
+        maps = policy.predict_maps(batch)
+    policy.select_action(batch, explore=False)
+    expected = eroded_score(maps["q"], batch[OBS_MASK][:, 0] > 0.5, 2).reshape(2, -1).argmax(1)
+    pixel = policy.last_selection["pixel"]
+    assert (pixel[:, 0] * W + pixel[:, 1] == expected).all()
+    with pytest.raises(ValueError, match="pick_erosion"):
+        UncGraspConfig(**SMALL, pick_erosion=-1)
+
+
 def test_sac_exploration_samples_and_greedy_is_deterministic():
     policy = make_policy(exploration="sac")
     batch = random_maps(B=2)

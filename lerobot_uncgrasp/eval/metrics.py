@@ -118,10 +118,12 @@ REFUSED = "refused by the cell"
 
 def failure_verdict(success: bool, reason: str | None) -> str:
     """One attempt's verdict for counting: "held", or the env's failure reason without its figures
-    ("approach 36 deg off the surface normal" and "... 41 deg ..." count together; "" unknown)."""
+    ("approach 36 deg off the surface normal" and "... 41 deg ..." count together, and so do tear-offs
+    under any peak load; brackets in words stay: "rim overhangs the surface (an edge or a gap under the
+    lip)"; "" unknown)."""
     if success:
         return HELD
-    reason = re.sub(r"\s*\(.*", "", str(reason or "")).strip()
+    reason = re.sub(r"\s*\([^)]*\d[^)]*\)", "", str(reason or "")).strip()  # the figures in brackets, not the words
     return re.sub(r"approach \d+ deg off", "approach too far off", reason)
 
 

@@ -61,6 +61,10 @@ class UncGraspConfig(PreTrainedConfig):
     # pixel (the bonus varies by 0.008 over the 10 best pixels, half their Q gap of 0.017: a tie-breaker);
     # with sqrt(V) 62 %, to a median Q rank of 2 at 0.010 Q given up (docs/results/ucb_scale/report.md).
     ucb_scale: str = "std"
+    # Where the cup lands, the pick: > 0 ranks each pixel by the lowest score within this many cells
+    # (a square window; invalid depth counts as the map's lowest score), so the pick keeps away from
+    # the edges where one cell decides whether the rim overhangs. 0: the pixel's own score (the paper).
+    pick_erosion: int = 0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -166,6 +170,8 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"bootstrap_prob must be in (0, 1], got {self.bootstrap_prob}")
         if self.bc_weight < 0:
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
+        if self.pick_erosion < 0:
+            raise ValueError(f"pick_erosion must be >= 0 cells, got {self.pick_erosion}")
         if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:
             raise ValueError(
                 f"trunk_channels must be positive ints, trunk_blocks >= 0 and head_hidden >= 1; got "

@@ -273,6 +273,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         finite = torch.isfinite(score) & torch.isfinite(q_map) & torch.isfinite(action_map).all(dim=1)
         broken = (mask & ~finite).reshape(B, -1).any(dim=1)  # (B,): a non-finite output where it could be chosen
         candidates = mask & finite & ~self._excluded_mask(B, H, W, score.device)
+        if self.config.pick_erosion > 0:
+            score = eroded_score(score, mask & finite, self.config.pick_erosion)
         # Masked out with a boolean, never by a score: -inf survives no nan_to_num and no argmax tie.
         flat = torch.where(candidates, score, torch.zeros_like(score)).reshape(B, H * W)
         no_grasp = broken | ~candidates.reshape(B, -1).any(dim=1)
@@ -577,6 +579,17 @@ class UncGraspPolicy(PreTrainedPolicy):
     def _check_agent(self, j: int) -> None:
         if not 0 <= j < self.config.ensemble_size:
             raise IndexError(f"agent index {j} outside the ensemble of {self.config.ensemble_size}")
+
+
+def eroded_score(score: Tensor, valid: Tensor, radius: int) -> Tensor:
+    """(B, H, W): at each pixel the lowest score in the (2 radius + 1)^2 window around it, where pixels
+    outside `valid` (and outside the map) count as the sample's lowest valid score."""
+    low = torch.where(valid, score, torch.full_like(score, torch.inf)).flatten(1).min(dim=1).values  # (B,)
+    low = torch.where(torch.isfinite(low), low, torch.zeros_like(low))[:, None, None]
+    filled = torch.where(valid, score, low.expand_as(score))
+    padded = F.pad(filled[:, None], (radius,) * 4, value=0.0)
+    padded = torch.where(F.pad(torch.ones_like(filled[:, None]), (radius,) * 4) > 0, padded, low[:, None])
+    return -F.max_pool2d(-padded, 2 * radius + 1, stride=1)[:, 0]
 
 
 def _masked_mean(values: Tensor, mask: Tensor) -> Tensor:

@@ -64,6 +64,8 @@ class UncGraspConfig(PreTrainedConfig):
     # Where the cup lands, the pick: > 0 ranks each pixel by the lowest score within this many cells
     # (a square window; invalid depth counts as the map's lowest score), so the pick keeps away from
     # the edges where one cell decides whether the rim overhangs. 0: the pixel's own score (the paper).
+    # Measured worse: 2 cells took the offline 96x128 policy from 36.6 to 24.4 % success on the held-out
+    # hard bins, with more rims over an edge (docs/results/online_frames/report.md).
     pick_erosion: int = 0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)

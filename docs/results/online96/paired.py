@@ -1,8 +1,9 @@
 """Paired difference of two evaluations on the same scenes: per scene, success (and clearing) of A minus B,
 mean and 95 % CI (Student t) over the scenes they share. Same scenes, so the scene-to-scene spread that
-widens each run's own interval cancels.
+widens each run's own interval cancels. EVAL_A may name several runs (comma-separated, e.g. three seeds):
+then each is paired with EVAL_B and the differences pool over runs x scenes.
 
-    .venv/bin/python docs/results/online96/paired.py EVAL_A EVAL_B
+    .venv/bin/python docs/results/online96/paired.py EVAL_A[,EVAL_A2,...] EVAL_B
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ from lerobot_uncgrasp.eval.metrics import ci95  # noqa: E402
 
 
 def main(a: str, b: str) -> None:
-    ea, eb = saved_episodes(a), saved_episodes(b)
-    seeds = sorted(set(ea) & set(eb))
+    eb = saved_episodes(b)
+    pairs = [(ea[s], eb[s]) for ea in map(saved_episodes, a.split(",")) for s in sorted(set(ea) & set(eb))]
     for name in ("grasp_success_rate", "clearing_rate"):
-        d = [getattr(ea[s], name) - getattr(eb[s], name) for s in seeds]
-        print(f"{name}: {100 * sum(d) / len(d):+.1f} ± {100 * ci95(d):.1f} points over {len(seeds)} scenes")
+        d = [getattr(x, name) - getattr(y, name) for x, y in pairs]
+        print(f"{name}: {100 * sum(d) / len(d):+.1f} ± {100 * ci95(d):.1f} points over {len(pairs)} runs x scenes")
 
 
 if __name__ == "__main__":

@@ -293,16 +293,16 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                     break
                 _, reward, terminated, truncated, info = env.step(action)
                 ep.attempts += 1
-                ep.successes += int(bool(info.get("grasp_success", reward > 0)))
+                success = bool(info.get("grasp_success", reward > 0))
+                ep.successes += int(success)
                 ep.refused += int(bool(info.get("refused", False)))
                 if info.get("refused") and hasattr(grasper, "refused"):
                     grasper.refused()
                 if hasattr(grasper, "outcome"):
                     grasper.outcome(seed, info)
                 ep.objects_remaining = int(info["objects_remaining"])
-                ep.outcomes.append(int(bool(info.get("grasp_success", reward > 0))))
+                ep.outcomes.append(int(success))
                 ep.attempt_classes.append(str(info.get("object_class", "")))
-                success = bool(info.get("grasp_success", reward > 0))
                 if info.get("refused"):
                     ep.attempt_verdicts.append(REFUSED)
                 else:

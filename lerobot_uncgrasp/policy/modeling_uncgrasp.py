@@ -586,10 +586,9 @@ def eroded_score(score: Tensor, valid: Tensor, radius: int) -> Tensor:
     outside `valid` (and outside the map) count as the sample's lowest valid score."""
     low = torch.where(valid, score, torch.full_like(score, torch.inf)).flatten(1).min(dim=1).values  # (B,)
     low = torch.where(torch.isfinite(low), low, torch.zeros_like(low))[:, None, None]
-    filled = torch.where(valid, score, low.expand_as(score))
-    padded = F.pad(filled[:, None], (radius,) * 4, value=0.0)
-    padded = torch.where(F.pad(torch.ones_like(filled[:, None]), (radius,) * 4) > 0, padded, low[:, None])
-    return -F.max_pool2d(-padded, 2 * radius + 1, stride=1)[:, 0]
+    above_low = torch.where(valid, score - low, torch.zeros_like(score))  # the border pads with 0, i.e. low
+    padded = F.pad(above_low[:, None], (radius,) * 4, value=0.0)
+    return low - F.max_pool2d(-padded, 2 * radius + 1, stride=1)[:, 0]
 
 
 def _masked_mean(values: Tensor, mask: Tensor) -> Tensor:

@@ -30,7 +30,7 @@ def _rotate_by(batch, theta, monkeypatch, shift=(0.0, 0.0)):
 
     B = batch[OBS_HEIGHT].shape[0]
 
-    def fixed(batch_size, max_rotation, max_translation, generator=None, device="cpu"):
+    def fixed(batch_size, max_rotation, max_translation, generator=None, device="cpu", **_):
         return torch.full((batch_size,), theta), torch.tensor([shift] * batch_size, dtype=torch.float32)
 
     monkeypatch.setattr(aug, "random_rigid_motions", fixed)
@@ -161,3 +161,30 @@ def test_missing_config_fields_take_defaults_and_bad_shapes_fail():
         augment_dense_batch({**batch, TARGET_Q: torch.zeros(1, H + 1, W)}, None)
     with pytest.raises(KeyError):
         augment_dense_batch({OBS_COLOR: batch[OBS_COLOR]}, None)
+
+
+@pytest.mark.parametrize("crop", [None, (8, 8)])
+def test_quarter_turns_move_heights_without_blending_them(crop):
+    """With `augment_quarter_turns` every augmented height is one of the input's (the maps stay as sharp as
+    the camera's, as at test time); a continuous rotation blends neighbours into new values."""
+    from lerobot_uncgrasp.policy.augmentation import crop_dense_batch, random_rigid_motions
+
+    theta, shift = random_rigid_motions(400, math.pi, 8.0, quarter_turns=True)
+    turns = torch.round(theta / (math.pi / 2))
+    assert torch.allclose(theta, turns * math.pi / 2) and set(turns.tolist()) == {0.0, 1.0, 2.0, 3.0}
+    assert torch.equal(shift, shift.round()) and shift.abs().max() == 8
+    g = torch.Generator().manual_seed(0)
+    height = torch.rand(1, 1, H, W, generator=g).expand(16, -1, -1, -1).contiguous() + 0.1
+    batch = {OBS_COLOR: torch.rand(16, 3, H, W, generator=g), OBS_HEIGHT: height, OBS_MASK: torch.ones(16, 1, H, W),
+             TARGET_Q: torch.rand(16, H, W, generator=g), TARGET_ACTION: torch.zeros(16, 2, H, W),
+             TARGET_MASK: torch.ones(16, H, W)}
+
+    def farthest_from_an_input_height(quarter_turns: bool) -> float:
+        config = SimpleNamespace(**vars(_config(math.pi, 4.0)), augment_quarter_turns=quarter_turns)
+        out = (augment_dense_batch(batch, config, torch.Generator().manual_seed(1)) if crop is None
+               else crop_dense_batch(batch, crop, 0, config, generator=torch.Generator().manual_seed(1)))
+        seen = out[OBS_HEIGHT][out[OBS_MASK] > 0.5]
+        return float((seen[:, None] - height[0].flatten()[None]).abs().min(dim=1).values.max())
+
+    assert farthest_from_an_input_height(True) < 1e-5
+    assert farthest_from_an_input_height(False) > 1e-2

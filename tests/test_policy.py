@@ -83,11 +83,30 @@ def test_config_defaults_match_the_cell_and_describe_features():
         (dict(log_std_min=1.0, log_std_max=0.0), "log_std_min"),
         (dict(bootstrap="jackknife"), "bootstrap must be one of"),
         (dict(nll_beta=1.5), "nll_beta"),
+        (dict(lr_schedule="step"), "lr_schedule must be one of"),
     ],
 )
 def test_contradicting_config_fields_raise(overrides, message):
     with pytest.raises(ValueError, match=message):
         UncGraspConfig(**{**SMALL, **overrides})
+
+
+def test_cosine_lr_schedule_anneals_every_group_to_zero_over_the_run():
+    """`lr_schedule="cosine"` is the training preset lerobot-train builds; the default keeps the rates constant."""
+    assert UncGraspConfig(**SMALL).get_scheduler_preset() is None
+    cfg = UncGraspConfig(**{**SMALL, "lr_schedule": "cosine", "critic_lr": 1e-3, "actor_lr": 5e-4})
+    policy = UncGraspPolicy(cfg)
+    optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
+    scheduler = cfg.get_scheduler_preset().build(optimizer, num_training_steps=10)
+    start = [g["lr"] for g in optimizer.param_groups]
+    lrs = []
+    for _ in range(10):
+        optimizer.step()
+        scheduler.step()
+        lrs.append([g["lr"] for g in optimizer.param_groups])
+    assert max(start) == pytest.approx(1e-3) and min(start) < 1e-3  # per-group rates, each annealed
+    assert [r / s for r, s in zip(lrs[4], start, strict=True)] == pytest.approx([0.5] * len(start))
+    assert lrs[-1] == pytest.approx([0.0] * len(start), abs=1e-12)
 
 
 def test_dataset_features_keep_only_the_map_keys_and_adopt_the_map_size():

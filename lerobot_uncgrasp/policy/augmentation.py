@@ -45,13 +45,31 @@ def random_rigid_motions(
     max_translation: float,
     generator: torch.Generator | None = None,
     device: torch.device | str = "cpu",
+    quarter_turns: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Uniform angles (B,) in [-max_rotation, max_rotation] and translations (B, 2) = (tx, ty) in
-    cells in [-max_translation, max_translation]."""
+    cells in [-max_translation, max_translation]. With `quarter_turns` the angle is a multiple of
+    pi/2 within that range and the translation whole cells: every cell then lands on a cell centre,
+    so resampling moves values without blending them (the maps stay as sharp as the camera's)."""
     u = torch.rand(batch_size, 3, generator=generator).to(device)
     theta = (2 * u[:, 0] - 1) * max_rotation
     shift = (2 * u[:, 1:] - 1) * max_translation
+    if quarter_turns:
+        turns = math.floor(max_rotation / (math.pi / 2) + 1e-6)
+        if turns >= 2:  # the whole circle: each of the four turns equally likely
+            k = torch.floor(u[:, 0] * 4).clamp(max=3)
+        else:
+            k = torch.floor(u[:, 0] * (2 * turns + 1)).clamp(max=2 * turns) - turns
+        theta, shift = k * (math.pi / 2), shift.round()
     return theta, shift
+
+
+def _motions(config, batch_size: int, generator: torch.Generator | None, device) -> tuple[torch.Tensor, torch.Tensor]:
+    return random_rigid_motions(
+        batch_size, _param(config, "augment_max_rotation", DEFAULT_MAX_ROTATION),
+        _param(config, "augment_max_translation", DEFAULT_MAX_TRANSLATION), generator, device,
+        quarter_turns=bool(getattr(config, "augment_quarter_turns", False)),
+    )
 
 
 def _sampling_grid(theta: torch.Tensor, shift: torch.Tensor, height: int, width: int,
@@ -159,10 +177,7 @@ def augment_dense_batch(
             raise ValueError(f"{key} must be {shape} to match {OBS_HEIGHT} {tuple(height_map.shape)}, got {tuple(batch[key].shape)}")
 
     device = height_map.device
-    theta, shift = random_rigid_motions(
-        B, _param(config, "augment_max_rotation", DEFAULT_MAX_ROTATION),
-        _param(config, "augment_max_translation", DEFAULT_MAX_TRANSLATION), generator, device,
-    )
+    theta, shift = _motions(config, B, generator, device)
     out = dict(batch)
     if GRASP_PIXEL in batch:
         moved = transform_pixels(batch[GRASP_PIXEL], theta, shift, H, W)
@@ -219,10 +234,7 @@ def crop_dense_batch(
     rows = top[:, None] + torch.arange(-m, h + m, device=device)  # (B, h + 2m)
     cols = left[:, None] + torch.arange(-m, w + m, device=device)
     if augment:
-        theta, shift = random_rigid_motions(
-            B, _param(config, "augment_max_rotation", DEFAULT_MAX_ROTATION),
-            _param(config, "augment_max_translation", DEFAULT_MAX_TRANSLATION), generator, device,
-        )
+        theta, shift = _motions(config, B, generator, device)
         grid = _sampling_grid(theta, shift, H, W, rows, cols)
         inner = grid[:, m:m + h, m:m + w]
         valid = batch[OBS_MASK].float()

@@ -10,10 +10,13 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
 from lerobot.optim import AdamConfig
+from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
 from lerobot_uncgrasp.constants import ACTION, OBS_COLOR, OBS_HEIGHT, OBS_MASK
 from lerobot_uncgrasp.policy.uncertainty import UCB_SCALES, UCB_SCHEDULES, UNCERTAINTY_KINDS
+
+LR_SCHEDULES = ("constant", "cosine")
 
 CRITICS = ("mv", "qr")
 EXPLORATIONS = ("sac", "ucb")
@@ -81,6 +84,9 @@ class UncGraspConfig(PreTrainedConfig):
     adam_eps: float = 1e-8
     weight_decay: float = 0.0
     grad_clip_norm: float = 10.0
+    # `lerobot-train`'s schedule of every group's learning rate: "constant", or "cosine" (annealed to zero
+    # over the run's steps, which lets the critic settle on the labels' peaks instead of jittering around them).
+    lr_schedule: str = "constant"
 
     # SAC actor: a tanh-squashed Gaussian per pixel, mean bounded by max_tilt.
     max_tilt: float = 0.6  # [rad], cell.json "max_tilt"
@@ -136,6 +142,9 @@ class UncGraspConfig(PreTrainedConfig):
     augment_max_rotation: float = 3.141592653589793  # [rad]
     augment_max_translation: float = 8.0  # [cells]
     augment_color_jitter: float = 0.2
+    # Rotations by multiples of pi/2 (within augment_max_rotation) and whole-cell translations only: no
+    # interpolation, so the network trains on maps as sharp as those it sees at test time.
+    augment_quarter_turns: bool = False
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -161,6 +170,8 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"ucb_ratio (delta) must be >= 0, got {self.ucb_ratio}")
         if self.ucb_schedule == "cosine" and self.ucb_schedule_steps < 1:
             raise ValueError(f"ucb_schedule='cosine' needs ucb_schedule_steps >= 1, got {self.ucb_schedule_steps}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if not 0.0 <= self.nll_beta <= 1.0:
             raise ValueError(f"nll_beta must lie in [0, 1] (0: plain Gaussian NLL, 1: squared-error mean gradient), got {self.nll_beta}")
         for name in ("actor_lr", "critic_lr", "temperature_lr", "max_tilt", "height_scale", "min_variance", "huber_kappa", "temperature_init"):
@@ -266,7 +277,9 @@ class UncGraspConfig(PreTrainedConfig):
             weight_decay=self.weight_decay, grad_clip_norm=self.grad_clip_norm,
         )
 
-    def get_scheduler_preset(self) -> None:
+    def get_scheduler_preset(self) -> CosineAnnealingWithWarmupSchedulerConfig | None:
+        if self.lr_schedule == "cosine":
+            return CosineAnnealingWithWarmupSchedulerConfig(num_warmup_steps=0)
         return None
 
     @property

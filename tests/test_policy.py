@@ -244,9 +244,15 @@ def test_pick_erosion_ranks_a_pixel_by_its_worst_neighbour():
 def test_sac_exploration_samples_and_greedy_is_deterministic():
     policy = make_policy(exploration="sac")
     batch = random_maps(B=2)
-    greedy = [policy.select_action(batch, explore=False) for _ in range(2)]
+    greedy = []
+    for _ in range(2):
+        policy.reset()  # the same episode state: no failed grasp remembered
+        greedy.append(policy.select_action(batch, explore=False))
     assert torch.equal(greedy[0], greedy[1])
-    explored = [policy.select_action(batch, explore=True) for _ in range(2)]
+    explored = []
+    for _ in range(2):
+        policy.reset()
+        explored.append(policy.select_action(batch, explore=True))
     assert not torch.equal(explored[0][:, 3:], explored[1][:, 3:])
     assert policy.last_selection["delta"] == 0.0 and torch.isfinite(policy.last_selection["q"]).all()
 

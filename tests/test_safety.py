@@ -98,6 +98,33 @@ def test_an_excluded_pixel_is_never_chosen_again_until_reset():
     assert policy.last_selection["pixel"][0].tolist() == first.tolist()
 
 
+def test_a_grasp_that_changed_nothing_is_not_sent_again_but_one_that_moved_the_bin_may_be():
+    """`retry_exclusion_radius`: the same heights after a grasp mean it failed; the policy then keeps out of the
+    disc around it until reset. A changed bin there (an object taken or moved) lets it grasp there again."""
+    policy = make_policy(retry_exclusion_radius=0.02)  # 2 cm: 1.2 cells of 1.67 cm at 24x32
+    radius = 0.02 / policy.grid.cell_size
+    batch = maps_batch()
+    policy.select_action(batch)
+    first = policy.last_selection["pixel"][0].clone()
+    policy.select_action(batch)  # nothing changed: the first grasp failed
+    second = policy.last_selection["pixel"][0]
+    assert float((second - first).float().norm()) > radius
+    policy.reset()
+    policy.select_action(batch)
+    assert policy.last_selection["pixel"][0].tolist() == first.tolist()
+    moved = {**batch, OBS_HEIGHT: batch[OBS_HEIGHT].clone()}
+    moved[OBS_HEIGHT][0, 0, int(first[0]), int(first[1])] += 0.01  # 1 cm at the pick: the bin changed there
+    policy.select_action(moved)
+    assert policy.last_selection["pixel"][0].tolist() == first.tolist()
+
+
+def test_without_retry_memory_the_same_heights_draw_the_same_grasp():
+    policy = make_policy(retry_exclusion_radius=0.0)
+    batch = maps_batch()
+    picks = [policy.select_action(batch) for _ in range(2)]
+    assert torch.equal(picks[0], picks[1])
+
+
 def test_every_valid_pixel_refused_gives_no_grasp():
     policy = make_policy()
     valid = torch.zeros(1, H, W, dtype=torch.bool)

@@ -152,6 +152,7 @@ class PolicyGrasper:
             maps = self.policy.predict_maps(batch)
             self.policy.select_action(batch, explore=False)
         pixel = self.policy.last_selection["pixel"][0].tolist()
+        self.policy.reset()  # a look at the first view, not a grasp: the retry memory must not count it
         keys = ("q", "v_epistemic", "v_aleatoric", "v_total")
         return {k: maps[k][0].cpu().numpy() for k in keys if k in maps}, (None if pixel[0] < 0 else tuple(pixel))
 

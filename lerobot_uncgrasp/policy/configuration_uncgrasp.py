@@ -70,6 +70,16 @@ class UncGraspConfig(PreTrainedConfig):
     # Measured worse: 2 cells took the offline 96x128 policy from 36.6 to 24.4 % success on the held-out
     # hard bins, with more rims over an edge (docs/results/online_frames/report.md).
     pick_erosion: int = 0
+    # A grasp that left the bin unchanged around it failed, and a frozen policy would send the same grasp
+    # again to the same heights. > 0 [m]: when no height within this radius of the last pick changed by
+    # more than `retry_min_height_change` [m] since that pick (and depth there is still seen), the disc is
+    # excluded until `reset()` (the next bin). The policy sees this from its own observations, so it acts
+    # the same under lerobot-eval, the online actor and the real cell. 0: the paper's memoryless greedy pick.
+    # Measured: the offline 96x128 policy spent 246 of its 500 greedy attempts within a cup radius of an
+    # earlier failure (9.8 % of them held); a cup radius (15 mm) took it from 36.6 to 43.4 % success on the
+    # held-out hard bins (docs/results/offline_labels/report.md).
+    retry_exclusion_radius: float = 0.015
+    retry_min_height_change: float = 0.005
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -183,6 +193,9 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"bootstrap_prob must be in (0, 1], got {self.bootstrap_prob}")
         if self.bc_weight < 0:
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
+        if self.retry_exclusion_radius < 0 or self.retry_min_height_change <= 0:
+            raise ValueError(f"retry_exclusion_radius must be >= 0 and retry_min_height_change > 0 [m], got "
+                             f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")
         if self.pick_erosion < 0:
             raise ValueError(f"pick_erosion must be >= 0 cells, got {self.pick_erosion}")
         if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:

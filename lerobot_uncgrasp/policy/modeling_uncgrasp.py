@@ -97,6 +97,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         # The (B, H, W) maps the last select_action ranked on (q, q_ucb, v_*): references, kept for live views.
         self.last_maps: dict[str, Tensor] = {}
         self._excluded: dict[int, set[tuple[int, int]]] = {}  # batch sample -> pixels refused this episode
+        self._excluded_regions: Tensor | None = None  # (B, H, W) bool: discs around failed grasps (`reset`)
+        self._last_pick: tuple[Tensor, Tensor, Tensor] | None = None  # pixel (B, 2), height and mask (B, H, W)
 
     # ---------------------------------------------------------------- loading
 
@@ -150,9 +152,11 @@ class UncGraspPolicy(PreTrainedPolicy):
         return groups
 
     def reset(self):
-        """A new episode: forget the last selection and the pixels the cell refused."""
+        """A new episode: forget the last selection, the pixels the cell refused and the failed spots."""
         self.last_selection = None
         self._excluded = {}
+        self._excluded_regions = None
+        self._last_pick = None
 
     def set_online_step(self, step: int) -> None:
         """The online step count that drives the cosine UCB schedule."""
@@ -270,6 +274,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             score = q_map = self._critic_q(out).mean(dim=1)  # Q of the sampled actions
         height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
         B, H, W = score.shape
+        self._exclude_unchanged_picks(height, mask)
         finite = torch.isfinite(score) & torch.isfinite(q_map) & torch.isfinite(action_map).all(dim=1)
         broken = (mask & ~finite).reshape(B, -1).any(dim=1)  # (B,): a non-finite output where it could be chosen
         candidates = mask & finite & ~self._excluded_mask(B, H, W, score.device)
@@ -300,7 +305,32 @@ class UncGraspPolicy(PreTrainedPolicy):
                                             self.ucb_delta if self.config.exploration == "ucb" else 0.0)
         self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
                                "reason": reasons, "diagnostics": diagnostics}
+        if self.config.retry_exclusion_radius > 0:
+            self._last_pick = (pixel.clone(), height.clone(), mask.clone())
         return action
+
+    def _pick_discs(self, pixel: Tensor, H: int, W: int) -> Tensor:
+        """(B, H, W) bool: the cells within `retry_exclusion_radius` of each sample's pick (none for pixel -1)."""
+        radius = self.config.retry_exclusion_radius / self.grid.cell_size
+        rows = torch.arange(H, device=pixel.device)[None, :, None]
+        cols = torch.arange(W, device=pixel.device)[None, None, :]
+        r, c = pixel[:, 0, None, None], pixel[:, 1, None, None]
+        return ((rows - r).square() + (cols - c).square() <= radius**2 + 1e-6) & (r >= 0)
+
+    def _exclude_unchanged_picks(self, height: Tensor, mask: Tensor) -> None:
+        """Exclude the disc around the last pick where nothing in it moved since (`retry_exclusion_radius`):
+        the grasp failed and the same heights would draw it again. Cells seen before and now count."""
+        last = self._last_pick
+        if self.config.retry_exclusion_radius <= 0 or last is None or last[1].shape != height.shape:
+            return
+        pixel, before, seen_before = last
+        disc = self._pick_discs(pixel, *height.shape[1:])
+        both = disc & mask & seen_before
+        change = torch.where(both, (height - before).abs(), torch.zeros_like(height)).flatten(1).amax(dim=1)
+        unchanged = both.flatten(1).any(dim=1) & (change < self.config.retry_min_height_change)
+        if unchanged.any():
+            region = disc & unchanged[:, None, None]
+            self._excluded_regions = region if self._excluded_regions is None else self._excluded_regions | region
 
     @staticmethod
     def _no_grasp_reason(mask: Tensor, finite: Tensor, candidates: Tensor) -> str:
@@ -312,7 +342,8 @@ class UncGraspPolicy(PreTrainedPolicy):
             return (f"the network's output is not finite (NaN or inf) at {bad} of the {valid} valid pixels: "
                     f"the checkpoint or the inputs are broken, no grasp is trusted")
         if not candidates.any():
-            return f"every one of the {valid} valid pixels was refused by the cell in this episode"
+            return (f"every one of the {valid} valid pixels was refused by the cell or lies where a grasp failed "
+                    f"in this episode")
         return "the chosen pixel is not a candidate"
 
     def exclude_pixel(self, pixel, sample: int = 0) -> None:
@@ -323,7 +354,11 @@ class UncGraspPolicy(PreTrainedPolicy):
             self._excluded.setdefault(int(sample), set()).add((r, c))
 
     def _excluded_mask(self, B: int, H: int, W: int, device) -> Tensor:
-        excluded = torch.zeros(B, H, W, dtype=torch.bool, device=device)
+        regions = self._excluded_regions
+        if regions is not None and regions.shape == (B, H, W):
+            excluded = regions.to(device).clone()
+        else:
+            excluded = torch.zeros(B, H, W, dtype=torch.bool, device=device)
         for b, pixels in self._excluded.items():
             for r, c in pixels:
                 if b < B and r < H and c < W:

@@ -6,6 +6,8 @@
     .venv/bin/python docs/results/twin/run_scenes.py pretrained/offline-mv-n3-48x64 OUT --map 48 64
     .venv/bin/python docs/results/twin/run_scenes.py policy-pixel+labels-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     .venv/bin/python docs/results/twin/run_scenes.py labels-pixel+policy-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
+    # the labels, but a random cell among those they rate at least 0.95 of their best:
+    .venv/bin/python docs/results/twin/run_scenes.py labels-near=0.95 OUT
     # the checkpoint, never repeating a grasp at a pixel where one failed in the episode:
     .venv/bin/python docs/results/twin/run_scenes.py no-repeat=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     # ... nor within a cup radius of one, and the labels likewise:
@@ -53,8 +55,11 @@ def cup_disc(center: tuple[int, int], shape: tuple[int, int], radius_cells: floa
     return (rows - center[0]) ** 2 + (cols - center[1]) ** 2 <= radius_cells**2
 
 
+EXCLUSION_SCALE = 1.0  # the no-repeat discs' radius in cup radii (--exclusion_scale)
+
+
 def cup_radius_cells(env) -> float:
-    return 0.5 * LabelConfig().cup_diameter / env.unwrapped.scene.grid.cell_size
+    return EXCLUSION_SCALE * 0.5 * LabelConfig().cup_diameter / env.unwrapped.scene.grid.cell_size
 
 
 class NoRepeatDiscGrasper(PolicyGrasper):
@@ -97,6 +102,27 @@ class LabelsNoRepeatDiscGrasper(LabelsGrasper):
             self.excluded = disc if self.excluded is None else self.excluded | disc
 
 
+class LabelsNearBestGrasper(LabelsGrasper):
+    """The heuristic labels with a learned critic's imprecision: a uniformly random cell among those the labels
+    rate at least `fraction` of their best, with the labels' tilt there. How much success hangs on picking the
+    labels' very best cell rather than one of its near-equals (a fitted critic's argmax lands on one)."""
+
+    def __init__(self, fraction: float, seed: int = 0):
+        super().__init__()
+        self.fraction, self.rng = fraction, np.random.default_rng(seed)
+
+    def act(self, env):
+        labels, grid = self.labels(env), env.unwrapped.scene.grid
+        if labels.q.max() <= 0:
+            return None
+        rows, cols = np.nonzero(labels.q >= self.fraction * labels.q.max())
+        i = int(self.rng.integers(len(rows)))
+        r, c = int(rows[i]), int(cols[i])
+        x, y = grid.pixel_to_xy(r, c)
+        z = grid.floor_z + float(env.unwrapped.last_maps.height[r, c])
+        return np.array([x, y, z, *labels.action[:, r, c]], dtype=np.float32)
+
+
 class HybridGrasper(PolicyGrasper):
     """One half of the grasp from the checkpoint, the other from the heuristic labels on the same maps:
     `policy-pixel+labels-tilt` keeps the policy's pixel and takes the labels' (alpha, beta) there;
@@ -135,6 +161,19 @@ def saved_episodes(out: Path) -> dict[int, object]:
     return {int(p.stem): pickle.loads(p.read_bytes()) for p in Path(out, "episodes").glob("*.pkl")}
 
 
+def pessimistic(policy, k: float) -> None:
+    """Make `policy`'s greedy pick rank by Q - k * sqrt(epistemic V): among near-equal Q, the pixel its agents agree on
+    (the argmax of thousands of noisy estimates favours the ones they overestimate)."""
+    predict = policy._predict
+
+    def lower_bound(batch):
+        maps, internals = predict(batch)
+        maps["q"] = maps["q"] - k * maps["v_epistemic"].clamp_min(0).sqrt()
+        return maps, internals
+
+    policy._predict = lower_bound
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("method", help="oracle | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
@@ -143,7 +182,13 @@ def main():
     p.add_argument("seeds", nargs="?", default=",".join(str(s) for s in range(910001, 910021)))
     p.add_argument("--finalize", action="store_true", help="only aggregate the saved episodes")
     p.add_argument("--map", nargs=2, type=int, metavar=("H", "W"), help="grid size (default: the env's)")
+    p.add_argument("--exclusion_scale", type=float, default=1.0, help="no-repeat discs' radius in cup radii")
+    p.add_argument("--policy_overrides", default="{}", help="UncGraspConfig fields as JSON, set on the loaded checkpoint "
+                                                             "(e.g. '{\"retry_exclusion_radius\": 0.015}')")
+    p.add_argument("--lcb", type=float, default=0.0, help="rank greedy picks by Q - K * the ensemble's std (pessimism)")
     args = p.parse_args()
+    global EXCLUSION_SCALE
+    EXCLUSION_SCALE = args.exclusion_scale
     seeds = [int(s) for s in args.seeds.split(",")]
     env_cfg = default_eval_env()
     if args.map:
@@ -158,10 +203,17 @@ def main():
             grasper = NoRepeatDiscGrasper(path)
         elif kind == "labels-no-repeat-disc":
             grasper = LabelsNoRepeatDiscGrasper()
+        elif kind == "labels-near":
+            grasper = LabelsNearBestGrasper(float(path))
         elif kind in HYBRIDS:
             grasper = HybridGrasper(kind, path)
         else:
             grasper = make_grasper(args.method, "cpu", 0)
+        if hasattr(grasper, "policy"):
+            for name, value in json.loads(args.policy_overrides).items():
+                setattr(grasper.policy.config, name, value)
+            if args.lcb:
+                pessimistic(grasper.policy, args.lcb)
         for seed in seeds:
             path = saved / f"{seed}.pkl"
             if path.exists():

@@ -118,6 +118,20 @@ def test_a_grasp_that_changed_nothing_is_not_sent_again_but_one_that_moved_the_b
     assert policy.last_selection["pixel"][0].tolist() == first.tolist()
 
 
+def test_min_grasp_q_declines_a_grasp_the_critic_rates_below_it():
+    batch = maps_batch()
+    policy = make_policy()
+    policy.select_action(batch)
+    q = float(policy.last_selection["q"][0])
+    low = make_policy(min_grasp_q=min(0.999, max(0.0, q + 1e-3)))
+    low.load_state_dict(policy.state_dict())
+    action = low.select_action(batch)
+    assert bool(low.last_selection["no_grasp"][0]) and torch.isnan(action).all()
+    assert "min_grasp_q" in low.last_selection["reason"][0]
+    with pytest.raises(ValueError, match="min_grasp_q"):
+        make_policy(min_grasp_q=1.0)
+
+
 def test_without_retry_memory_the_same_heights_draw_the_same_grasp():
     policy = make_policy(retry_exclusion_radius=0.0)
     batch = maps_batch()

@@ -80,6 +80,9 @@ class UncGraspConfig(PreTrainedConfig):
     # held-out hard bins (docs/results/offline_labels/report.md).
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
+    # > 0: no grasp when the best candidate's Q is below this (the bin looks empty or ungraspable to the
+    # critic), as the heuristic labels stop where they rate nothing above 0. 0: always grasp the argmax.
+    min_grasp_q: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -193,6 +196,8 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"bootstrap_prob must be in (0, 1], got {self.bootstrap_prob}")
         if self.bc_weight < 0:
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
+        if not 0.0 <= self.min_grasp_q < 1.0:
+            raise ValueError(f"min_grasp_q must lie in [0, 1), got {self.min_grasp_q}")
         if self.retry_exclusion_radius < 0 or self.retry_min_height_change <= 0:
             raise ValueError(f"retry_exclusion_radius must be >= 0 and retry_min_height_change > 0 [m], got "
                              f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")

@@ -289,6 +289,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         batch_index = torch.arange(B, device=score.device)
         chosen_ok = candidates[batch_index, rows, cols]
         no_grasp = no_grasp | ~chosen_ok  # belt and braces: the chosen pixel itself must be a candidate
+        too_low = ~no_grasp & (q_map[batch_index, rows, cols] < self.config.min_grasp_q) & (self.config.min_grasp_q > 0)
+        no_grasp = no_grasp | too_low
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
         alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
@@ -298,7 +300,9 @@ class UncGraspPolicy(PreTrainedPolicy):
         v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
-        reasons = [self._no_grasp_reason(mask[b], finite[b], candidates[b]) if no_grasp[b] else "" for b in range(B)]
+        reasons = [(f"the best grasp's Q is below min_grasp_q = {self.config.min_grasp_q:g}: nothing looks graspable"
+                    if too_low[b] else self._no_grasp_reason(mask[b], finite[b], candidates[b])) if no_grasp[b] else ""
+                   for b in range(B)]
         if broken.any():
             logger.error("uncgrasp: no grasp, %s", next(r for r, bad in zip(reasons, broken.tolist(), strict=True) if bad))
         diagnostics = selection_diagnostics(maps["q"], internals["u"], maps["member_q"], candidates, pixel,

@@ -82,6 +82,8 @@ class UncGraspConfig(PreTrainedConfig):
     retry_min_height_change: float = 0.005
     # > 0: no grasp when the best candidate's Q is below this (the bin looks empty or ungraspable to the
     # critic), as the heuristic labels stop where they rate nothing above 0. 0: always grasp the argmax.
+    # It trades clearing for success: 0.2 took the offline 96x128 policy from 43.4 to 59.0 % success and from
+    # 63.8 to 59.1 % clearing (docs/results/offline_labels/report.md), a knob for a cell that asks for help.
     min_grasp_q: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
@@ -98,7 +100,8 @@ class UncGraspConfig(PreTrainedConfig):
     weight_decay: float = 0.0
     grad_clip_norm: float = 10.0
     # `lerobot-train`'s schedule of every group's learning rate: "constant", or "cosine" (annealed to zero
-    # over the run's steps, which lets the critic settle on the labels' peaks instead of jittering around them).
+    # over the run's steps). Measured with augment_quarter_turns, 4000 steps: the critic's peak bias halved but
+    # the policy scored 41.6 % against 43.4 % on the held-out hard bins (docs/results/offline_labels/report.md).
     lr_schedule: str = "constant"
 
     # SAC actor: a tanh-squashed Gaussian per pixel, mean bounded by max_tilt.
@@ -156,7 +159,8 @@ class UncGraspConfig(PreTrainedConfig):
     augment_max_translation: float = 8.0  # [cells]
     augment_color_jitter: float = 0.2
     # Rotations by multiples of pi/2 (within augment_max_rotation) and whole-cell translations only: no
-    # interpolation, so the network trains on maps as sharp as those it sees at test time.
+    # interpolation, so the network trains on maps as sharp as those it sees at test time. Measured no better
+    # (with lr_schedule="cosine": docs/results/offline_labels/report.md), so off.
     augment_quarter_turns: bool = False
 
     normalization_mapping: dict[str, NormalizationMode] = field(

@@ -14,6 +14,7 @@ $PY docs/results/twin/make_report.py --runs "offline greedy=$EVAL/offline_v" "of
     "offline, retry memory, lcb 1=$EVAL/offline_retry_lcb1" "offline, retry memory, min_grasp_q 0.2=$EVAL/offline_retry_minq02" \
     "quarter turns + cosine, retry memory=$EVAL/qc_retry" "quarter turns + cosine, greedy=$EVAL/qc_greedy" \
     "epistemic adaptive + frames, retry memory=$EVAL/pooled_epi_frames_retry" "sac + frames, retry memory=$EVAL/sac_frames_s0_retry" \
+    "epistemic adaptive + frames, beta 1, retry memory=$EVAL/epi_b1_s0_retry" "epistemic adaptive + frames, beta 1, greedy=$EVAL/epi_b1_s0" \
     labels=$EVAL/labels_v "labels no-repeat=$EVAL/labels_norep" "labels near 0.95=$EVAL/labels_near0.95" \
     "labels near 0.9=$EVAL/labels_near0.9" oracle=$EVAL/oracle random=$EVAL/random --out $D
 $PY docs/results/online_frames/verdicts.py offline=$EVAL/offline_v "offline retry=$EVAL/offline_retry" \

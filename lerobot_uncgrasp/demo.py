@@ -157,11 +157,12 @@ def run_demo(cfg: DemoConfig) -> Path:
         "half-widths (Student t).", "",
         f"After {cfg.online_steps} online steps (this run): " + _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
         *([f"After 3000 online steps (`{cfg.paper_scale_path}`, loaded from `{paper_dir}`; made by the command in "
-           "docs/results/mixed96/report.md): "
+           "docs/results/online_frames/report.md, run s0): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
-        "The paper's gain needs 3000 online steps per agent (6 min on 2 cores at 96×128 with 17-object bins); this demo "
-        f"runs {cfg.online_steps}, and on {len(seeds)} scenes a 95 % interval is wide. docs/results/mixed96 measures "
-        "3000 steps on 20 held-out scenes over several runs, and finds no gain over the offline policy yet (issue 11).", "",
+        "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 30 min on 2 cores "
+        f"at 96×128); this demo runs {cfg.online_steps} without them, and on {len(seeds)} scenes a 95 % interval is wide. "
+        "docs/results/offline_labels measures 3 such runs on 20 held-out hard scenes: +5.8 ± 3.2 points of success over "
+        "the offline policy (issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

@@ -37,7 +37,8 @@ SHIPPED_OFFLINE_MV_96 = "uncgrasp/offline-mv-n3-96x128"
 # The same at 96x128 with a 1-block trunk (receptive field 18 cells), pretrained on mixed bins (regular and hard
 # kinds) instead of regular ones only (docs/results/mixed96).
 SHIPPED_OFFLINE_MV_96_MIXED = "uncgrasp/offline-mv-n3-96x128-mixed"
-# Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it (docs/results/mixed96).
+# Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it, half of the learner steps on
+# its pretraining frames (docs/results/online_frames, run s0).
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",

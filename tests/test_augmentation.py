@@ -188,3 +188,48 @@ def test_quarter_turns_move_heights_without_blending_them(crop):
 
     assert farthest_from_an_input_height(True) < 1e-5
     assert farthest_from_an_input_height(False) > 1e-2
+
+
+def test_a_grasp_transition_turns_with_its_scene(monkeypatch):
+    """The executed cell moves with the maps, and the executed (alpha, beta) turn by the scene's angle:
+    a grasp tilted to +x on a patch at the +x side is, after a quarter turn, a grasp tilted to +y on
+    the patch now at the +y side. Its x, y, z stay as executed."""
+    from lerobot_uncgrasp.constants import ACTION
+
+    height = torch.zeros(1, 1, H, W)
+    height[0, 0, 6:10, 12:15] = 0.04
+    alpha, beta = angles_from_normals(torch.tensor([[math.sin(0.4), 0.0, math.cos(0.4)]]))
+    batch = {OBS_HEIGHT: height, OBS_MASK: torch.ones(1, 1, H, W), GRASP_PIXEL: torch.tensor([[7, 13]]),
+             ACTION: torch.tensor([[0.5, 0.1, 0.04, float(alpha[0]), float(beta[0])]])}
+    out = _rotate_by(batch, math.pi / 2, monkeypatch)
+    r, c = out[GRASP_PIXEL][0].tolist()
+    assert r < 4 and 6 <= c <= 9  # the +y side, centred in columns
+    assert out[OBS_HEIGHT][0, 0, r, c] == pytest.approx(0.04)  # still on the patch
+    normal = -approach_from_angles(out[ACTION][:, 3], out[ACTION][:, 4])[0]
+    assert torch.allclose(normal, torch.tensor([0.0, math.sin(0.4), math.cos(0.4)]), atol=1e-5)
+    assert torch.equal(out[ACTION][0, :3], batch[ACTION][0, :3])
+
+
+def test_the_policy_augments_transitions_only_in_training_and_only_when_asked():
+    from lerobot_uncgrasp.constants import ACTION, REWARD
+    from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
+
+    g = torch.Generator().manual_seed(0)
+    B, H, W = 4, 12, 16  # the workspace's 4:3 on square cells
+    batch = {OBS_COLOR: torch.rand(B, 3, H, W, generator=g), OBS_HEIGHT: 0.05 * torch.rand(B, 1, H, W, generator=g),
+             OBS_MASK: torch.ones(B, 1, H, W), GRASP_PIXEL: torch.tensor([[8, 8]] * B),
+             ACTION: torch.tensor([[0.5, 0.0, 0.02, 0.2, -0.1]] * B), REWARD: torch.tensor([[1.0], [0.0], [1.0], [0.0]])}
+    losses = {}
+    for augment in (False, True):
+        torch.manual_seed(0)
+        policy = UncGraspPolicy(UncGraspConfig(map_height=H, map_width=W, device="cpu", trunk_channels=[4, 8], trunk_blocks=1,
+                                               head_hidden=4, ensemble_size=2, bootstrap="none", augment_transitions=augment))
+        policy.train()
+        torch.manual_seed(1)
+        losses[augment] = float(policy.forward(dict(batch))[0])
+        policy.eval()
+        torch.manual_seed(1)
+        losses[augment, "eval"] = float(policy.forward(dict(batch))[0])
+    assert losses[True] != pytest.approx(losses[False])  # the transitions were moved and turned
+    assert losses[True, "eval"] == pytest.approx(losses[False, "eval"])  # never outside training
+    assert math.isfinite(losses[True])

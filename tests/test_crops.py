@@ -195,3 +195,36 @@ def test_dense_crop_trains_and_a_map_not_larger_than_the_crop_is_used_whole(one_
         assert grads and all(torch.isfinite(g).all() for g in grads) and any(g.abs().sum() > 0 for g in grads)
     with pytest.raises(ValueError, match="dense_crop"):
         UncGraspPolicy(UncGraspConfig(map_height=H, map_width=W, dense_crop=[0, 4], **SMALL_NET)).train().forward(batch)
+
+
+def test_the_outcome_disc_teaches_the_executed_cells_same_surface_neighbours(one_torch_thread):
+    """With `outcome_disc_radius` the critic's grasp loss is the mean of the full map's loss over the
+    disc's cells on the executed cell's surface: a cell across a height step, or outside the map, takes
+    no part. Computed from one crop per transition."""
+    H, W, N = 48, 64, 2
+    cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=N, device="cpu", bootstrap="none",
+                         outcome_disc_radius=0.013, **SMALL_NET)  # 2.08 cells of 6.25 mm: 13 cells
+    policy = UncGraspPolicy(cfg).train()
+    batch = _transition_batch(3, H, W, torch.tensor([[24, 32], [0, 0], [-1, -1]]), N)
+    batch[OBS_HEIGHT] = torch.full((3, 1, H, W), 0.02)
+    batch[OBS_HEIGHT][0, 0, 25, 33] = 0.04  # another surface, 2 cm up, inside the first disc
+    batch[OBS_MASK] = torch.ones(3, 1, H, W)
+    batch.pop(BOOTSTRAP_WEIGHTS)
+    _, logs = policy.forward(dict(batch))
+
+    obs, x = policy._inputs(batch)
+    _, critic_emb = policy.model.encode(x)
+    executed, reward = batch[ACTION][:, 3:5], batch[REWARD][:, 0]
+    offsets = [(dr, dc) for dr in range(-2, 3) for dc in range(-2, 3) if dr * dr + dc * dc <= 4]
+    assert len(offsets) == 13
+    expected = []
+    for b, (r, c), skip in [(0, (24, 32), {(1, 1)}), (1, (0, 0), set())]:
+        cells = [(r + dr, c + dc) for dr, dc in offsets if (dr, dc) not in skip and 0 <= r + dr < H and 0 <= c + dc < W]
+        pix = torch.tensor(cells)
+        out = policy.model.critic_at(critic_emb[b:b + 1].expand(len(cells), *critic_emb.shape[1:]), pix,
+                                     executed[b:b + 1].expand(len(cells), 2))
+        expected.append(policy._critic_pixel_loss(out, reward[b].expand(len(cells), 1)).mean(dim=0))  # (N,)
+        assert len(cells) == (12 if b == 0 else 6)
+    assert logs["critic_grasp_loss"] == pytest.approx(float(torch.stack(expected).mean()), rel=1e-5)
+    with pytest.raises(ValueError, match="local_transition_loss"):
+        UncGraspConfig(map_height=H, map_width=W, outcome_disc_radius=0.01, local_transition_loss=False)

@@ -40,3 +40,74 @@ def test_a_learner_draws_its_pretraining_batches_from_its_own_view(monkeypatch):
         assert set(seen.tolist()) <= set(np.flatnonzero(view > 0).tolist())  # never a frame outside its view
         drawn[agent] = set(seen.tolist())
     assert drawn[0] != drawn[1]
+
+
+def _transition_batch(B: int, H: int = 6, W: int = 8, seed: int = 0) -> dict:
+    from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_HEIGHT, OBS_MASK, REWARD
+
+    g = torch.Generator().manual_seed(seed)
+    return {
+        OBS_COLOR: torch.randint(0, 255, (B, 3, H, W), generator=g).to(torch.uint8),
+        OBS_HEIGHT: 0.05 * torch.rand(B, 1, H, W, generator=g),
+        OBS_MASK: torch.ones(B, 1, H, W),
+        ACTION: torch.cat([torch.zeros(B, 3), 0.3 * torch.rand(B, 2, generator=g) - 0.15], dim=1),
+        GRASP_PIXEL: torch.stack([torch.randint(0, H, (B,), generator=g), torch.randint(0, W, (B,), generator=g)], dim=1),
+        REWARD: torch.randint(0, 2, (B, 1), generator=g).float(),
+    }
+
+
+def test_the_ensemble_learner_takes_each_agents_own_step_clipped_per_agent():
+    """One vectorised learner for N agents, with every agent's weight 1, moves each agent exactly as
+    that agent's own learner does on the same batch, gradient clipping (active here) included."""
+    from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
+
+    cfg = UncGraspConfig(**SMALL, ensemble_size=2, bootstrap="poisson", grad_clip_norm=1e-3)
+    batches = [_transition_batch(5, seed=s) for s in range(3)]
+
+    def learner(**kw):
+        torch.manual_seed(11)  # the same fresh ensemble for every learner
+        return learner_module.Learner(policy_cfg=cfg, init_path=None, replay=None, params=None, **kw)
+
+    ens = learner(agent=0, ensemble=True)
+    singles = [learner(agent=j) for j in range(2)]
+    for b in batches:
+        ens.train_step({**b, BOOTSTRAP_WEIGHTS: torch.ones(5, 2)})
+        for s in singles:
+            s.train_step(dict(b))
+    for j, s in enumerate(singles):
+        mine, theirs = ens.policy.agent_state_dict(j), s.policy.agent_state_dict(0)
+        for name in mine:
+            torch.testing.assert_close(mine[name], theirs[name], rtol=1e-5, atol=1e-6, msg=name)
+    # The checkpoint layout is the one-agent learners': per agent the same optimizer state.
+    for j, state in enumerate(ens.optimizer_states()):
+        theirs = singles[j].optimizer.state_dict()["state"]
+        for k, st in state["state"].items():
+            for name, v in st.items():
+                torch.testing.assert_close(torch.as_tensor(v), torch.as_tensor(theirs[k][name]), rtol=1e-5, atol=1e-7)
+
+
+def test_ensemble_optimizer_states_split_and_merge_back():
+    cfg = UncGraspConfig(**SMALL, ensemble_size=3)
+    torch.manual_seed(0)
+    ens = learner_module.Learner(0, cfg, None, replay=None, params=None, ensemble=True)
+    from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
+
+    ens.train_step({**_transition_batch(4), BOOTSTRAP_WEIGHTS: torch.rand(4, 3)})
+    state = ens.optimizer.state_dict()
+    merged = learner_module.merge_optimizer_states(learner_module.split_optimizer_state(state, 3))
+    for k, st in state["state"].items():
+        for name, v in st.items():
+            assert torch.equal(torch.as_tensor(merged["state"][k][name]), torch.as_tensor(v))
+
+
+def test_an_agent_left_out_of_a_sample_by_its_view_does_not_move():
+    from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
+
+    cfg = UncGraspConfig(**SMALL, ensemble_size=2)
+    torch.manual_seed(0)
+    ens = learner_module.Learner(0, cfg, None, replay=None, params=None, ensemble=True)
+    before = [ens.policy.agent_state_dict(j) for j in range(2)]
+    ens.train_step({**_transition_batch(4), BOOTSTRAP_WEIGHTS: torch.tensor([[1.0, 0.0]] * 4)})
+    after = [ens.policy.agent_state_dict(j) for j in range(2)]
+    assert all(torch.equal(before[1][k], after[1][k]) for k in before[1])
+    assert not all(torch.equal(before[0][k], after[0][k]) for k in before[0])

@@ -113,7 +113,8 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
         proc.wait()
     before = load_grasp_attempts(out / "replay" / "actor_00")
     assert 1 <= len(before) <= 3
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    # Resumed by one learner for the whole ensemble: the per-agent checkpoint is its checkpoint too.
+    done = subprocess.run(cmd + ["--ensemble_learner=true"], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     summary = json.loads((out / "online_summary.json").read_text())
     assert summary["learner_step"] == 18 and summary["grasps"] == 3
@@ -128,6 +129,8 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
         np.testing.assert_array_equal(a.maps.height, b.maps.height)
         np.testing.assert_allclose(a.action, b.action)
     assert (out / "checkpoints" / "last").resolve().name == "000018"
+    assert all((out / "checkpoints" / "last" / "training_state" / f"learner_{j}" / "optimizer_state.safetensors").exists()
+               for j in range(3))
 
 
 class _FaultyCell(gym.Wrapper):
@@ -147,7 +150,8 @@ def test_a_grasp_that_raises_is_a_failed_attempt_that_ends_the_bin():
 
 
 def test_two_actors_feed_one_replay(tmp_path):
-    """Several cells (here two twins) act for the same learners: one replay, disjoint bins."""
+    """Several cells (here two twins) act for the same learner (one for the whole ensemble): one replay,
+    disjoint bins."""
     from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
     from lerobot_uncgrasp.online.config import OnlineConfig
     from lerobot_uncgrasp.online.run import run_online
@@ -156,11 +160,16 @@ def test_two_actors_feed_one_replay(tmp_path):
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
                        online_steps=36, checkpoint_every=18, sync_every=3, num_actors=2, max_lead_grasps=2,
-                       progress=False, log_every_s=0.3)
-    result = run_online(cfg)  # 2 actors and 3 learners ask Ray for 2.5 CPUs: the local instance fits them
+                       progress=False, log_every_s=0.3, ensemble_learner=True)
+    result = run_online(cfg)
     assert result["grasps"] == 6 and result["learner_step"] == 36  # the budget, not one grasp more
     per_actor = [load_grasp_attempts(out / "replay" / f"actor_{k:02d}") for k in range(2)]
     assert sum(len(a) for a in per_actor) == 6 and all(per_actor), [len(a) for a in per_actor]
     seeds = [{a.scene_seed for a in attempts} for attempts in per_actor]
     assert not seeds[0] & seeds[1]  # each twin grasps its own bins
     assert (out / "checkpoints" / "000036" / "pretrained_model" / "model.safetensors").exists()
+    from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
+
+    policy = UncGraspPolicy.from_pretrained(str(out / "checkpoints" / "000036" / "pretrained_model"))
+    a0, a1 = policy.agent_state_dict(0), policy.agent_state_dict(1)
+    assert any(not torch.equal(a0[k], a1[k]) for k in a0)  # the agents stay apart

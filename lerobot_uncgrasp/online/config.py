@@ -50,6 +50,9 @@ class OnlineConfig:
     online_steps: int = 3000
     train_ratio: float = 6.0
     batch_size: int = 12
+    # One learner process for the whole ensemble (the vectorised model, each agent's bootstrap view as
+    # per-sample weights) instead of one per agent: N fewer processes on a machine of few cores.
+    ensemble_learner: bool = False
     # Learners push weights to the parameter buffer every `sync_every` updates; actors pull them.
     sync_every: int = 10
     checkpoint_every: int = 500
@@ -70,6 +73,9 @@ class OnlineConfig:
     num_cpus: int = 2
     learner_device: str = "auto"  # auto: a GPU per learner where the cluster has them, else cpu
     torch_threads: int = 1  # per Ray process; keep (processes x threads) <= cores
+    # Threads of each learner process (default: torch_threads). The one ensemble learner may take the
+    # cores that N per-agent learners would, while the actor mostly waits for it.
+    learner_threads: int | None = None
     # Extra Ray resources the learners / actors require, to pin them to nodes of a cluster
     # (e.g. {"learner_node": 0.01} with a node started with --resources='{"learner_node": 1}').
     learner_resources: dict[str, float] = field(default_factory=dict)
@@ -122,6 +128,8 @@ class OnlineConfig:
                 f"The env serves {env_maps[0]}x{env_maps[1]} maps, the policy reads {policy_maps[0]}x{policy_maps[1]}: "
                 f"give --env.map_height={policy_maps[0]} --env.map_width={policy_maps[1]}"
             )
+        if self.learner_threads is not None and self.learner_threads < 1:
+            raise ValueError(f"learner_threads must be at least 1 (or unset), got {self.learner_threads}")
         for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus",
                      "collect_grasps"):
             if getattr(self, name) < 1:

@@ -21,6 +21,7 @@ import numpy as np
 
 from lerobot_uncgrasp.constants import ACTION, GRASP_PIXEL, OBS_COLOR, OBS_HEIGHT, OBS_MASK, REWARD
 from lerobot_uncgrasp.datasets.episodes import GraspAttempt, GraspEpisodeWriter, read_attempts
+from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
 from lerobot_uncgrasp.policy.uncertainty import summarize_diagnostics
 
 RECENT = 50  # attempts behind the "recent" success rate and diagnostics
@@ -213,7 +214,22 @@ class Replay:
         p = w / w.sum() if w.sum() > 0 else np.full(n, 1.0 / n)
         rng = np.random.default_rng([self.seed, agent, int(learner_step), 7])
         idx = rng.choice(n, size=batch_size, replace=True, p=p)
-        batch = {
+        return self._gather(idx), n
+
+    def sample_ensemble(self, batch_size: int, learner_step: int) -> tuple[dict | None, int]:
+        """A uniform batch for the ensemble learner, with every agent's bootstrap view as weights:
+        `sample`'s keys plus bootstrap.weights (B, N) float32. None while a step would break the ratio."""
+        for agent in self.learner_steps:
+            self.learner_steps[agent] = int(learner_step)
+        n = self.size
+        if n == 0 or learner_step >= self.train_ratio * n:
+            return None, n
+        rng = np.random.default_rng([self.seed, self.num_agents, int(learner_step), 11])
+        idx = rng.choice(n, size=batch_size, replace=True)
+        return {**self._gather(idx), BOOTSTRAP_WEIGHTS: self._weights[:, idx].T.astype(np.float32)}, n
+
+    def _gather(self, idx: np.ndarray) -> dict:
+        return {
             OBS_COLOR: np.stack([self._color[i] for i in idx]),
             OBS_HEIGHT: np.stack([self._height[i] for i in idx]),
             OBS_MASK: np.stack([self._mask[i] for i in idx]),
@@ -221,7 +237,6 @@ class Replay:
             GRASP_PIXEL: np.stack([self._pixel[i] for i in idx]),
             REWARD: np.array([[self._reward[i]] for i in idx], dtype=np.float32),
         }
-        return batch, n
 
     def stats(self) -> dict:
         return {

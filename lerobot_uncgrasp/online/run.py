@@ -4,7 +4,8 @@
         --policy.path=outputs/train/offline_mv/checkpoints/last/pretrained_model --output_dir=outputs/online_mv
 
 Actors (one per twin or cell) act with the ensemble and append every attempt to the replay; one
-learner per ensemble agent trains on its own bootstrap view at `train_ratio` steps per grasp; a
+learner per ensemble agent trains on its own bootstrap view at `train_ratio` steps per grasp (or,
+with `ensemble_learner`, one learner trains the vectorised ensemble, each agent's view as weights); a
 parameter buffer carries weights from the learners to the actors every `sync_every` updates; this
 driver writes a LeRobot checkpoint every `checkpoint_every` learner steps and shows a live line.
 Rerunning the same command resumes from `checkpoints/last` with the replay intact.
@@ -42,7 +43,7 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads)}}
     if cfg.ray_address:
         ray.init(address=cfg.ray_address, runtime_env=env, namespace=RAY_NAMESPACE)
-        learner_gpus, _ = _learner_resources(cfg, cfg.policy.ensemble_size)
+        learner_gpus, _ = _learner_resources(cfg, _num_learners(cfg))
         needed = _cpus_needed(cfg, learners_on_gpus=learner_gpus > 0)
         available = ray.cluster_resources().get("CPU", 0.0)
         if available < needed:
@@ -67,9 +68,13 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     return True
 
 
+def _num_learners(cfg: OnlineConfig) -> int:
+    return 1 if cfg.ensemble_learner else cfg.policy.ensemble_size
+
+
 def _cpus_needed(cfg: OnlineConfig, learners_on_gpus: bool = False) -> float:
     """Ray CPUs the run's processes ask for: 0.5 per actor and per CPU learner."""
-    learners = cfg.policy.ensemble_size if cfg.learn and not learners_on_gpus else 0
+    learners = _num_learners(cfg) if cfg.learn and not learners_on_gpus else 0
     return 0.5 * (cfg.num_actors + learners)
 
 
@@ -166,15 +171,22 @@ def run_online(cfg: OnlineConfig) -> dict:
 
         learners, learner_runs = {}, {}
         if cfg.learn:
-            num_gpus, device = _learner_resources(cfg, N)
+            # One learner per agent, or one for the whole ensemble (key 0) with `ensemble_learner`.
+            groups = [None] if cfg.ensemble_learner else list(range(N))
+            num_gpus, device = _learner_resources(cfg, len(groups))
             offline = {"repo_id": cfg.offline_dataset_repo_id, "root": cfg.offline_dataset_root}
-            for j in range(N):
-                learners[j] = make_learner_actor(
-                    name=f"uncgrasp_learner_{j}",
+            for key, j in enumerate(groups):
+                if j is None:
+                    state_path = str(ckpt / "training_state") if resume is not None else None
+                else:
+                    state_path = str(optimizer_dirs[j]) if j in optimizer_dirs else None
+                learners[key] = make_learner_actor(
+                    name="uncgrasp_learner" if j is None else f"uncgrasp_learner_{j}",
                     resources=dict(cfg.learner_resources),
                     num_gpus=num_gpus,
                     num_cpus=0.5 if num_gpus == 0 else 0.0,
-                    agent=j,
+                    agent=0 if j is None else j,
+                    ensemble=j is None,
                     policy_cfg=policy_cfg,
                     init_path=init_path,
                     replay=replay,
@@ -183,14 +195,14 @@ def run_online(cfg: OnlineConfig) -> dict:
                     sync_every=cfg.sync_every,
                     checkpoint_every=cfg.checkpoint_every,
                     start_step=start_step,
-                    optimizer_state_path=str(optimizer_dirs[j]) if j in optimizer_dirs else None,
+                    optimizer_state_path=state_path,
                     offline_dataset=offline,
                     offline_fraction=cfg.offline_fraction,
                     device=device,
-                    torch_threads=cfg.torch_threads,
+                    torch_threads=cfg.learner_threads or cfg.torch_threads,
                     seed=cfg.seed,
                 )
-                learner_runs[learners[j].run.remote(cfg.online_steps)] = j
+                learner_runs[learners[key].run.remote(cfg.online_steps)] = key
         live_view = None
         if cfg.display_data:  # one target (recording id, viewer or file) for the run; each actor logs its own grasps
             from lerobot_uncgrasp.viz.live_view import live_view_target

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 
 from lerobot_uncgrasp.cell.workspace import angles_from_normals, approach_from_angles
 from lerobot_uncgrasp.constants import (
+    ACTION,
     GRASP_PIXEL,
     OBS_COLOR,
     OBS_HEIGHT,
@@ -157,7 +158,10 @@ def augment_dense_batch(
     TARGET_ACTION (B, 2, H, W) and TARGET_MASK (B, H, W) nearest. Cells brought in from outside the
     grid are invalid (mask 0, target mask 0, Q 0). TARGET_ACTION's (alpha, beta) are turned by the
     same angle. GRASP_PIXEL (B, 2) moves with the scene; a sample whose pixel would leave the grid
-    keeps its original geometry. Other keys pass through unchanged.
+    keeps its original geometry. With GRASP_PIXEL, ACTION (B, 5)'s executed (alpha, beta) turn with
+    the scene too (a grasp transition, augmented as the paper does online); its x, y, z stay as
+    executed, since the losses read the grasp's cell (GRASP_PIXEL), not its metric position. Other keys
+    pass through unchanged.
 
     `config` supplies `augment_max_rotation` [rad], `augment_max_translation` [cells] and
     `augment_color_jitter` (any missing field takes this module's default).
@@ -170,7 +174,7 @@ def augment_dense_batch(
     B, _, H, W = height_map.shape
     expected = {
         OBS_COLOR: (B, 3, H, W), OBS_MASK: (B, 1, H, W), TARGET_Q: (B, H, W),
-        TARGET_ACTION: (B, 2, H, W), TARGET_MASK: (B, H, W), GRASP_PIXEL: (B, 2),
+        TARGET_ACTION: (B, 2, H, W), TARGET_MASK: (B, H, W), GRASP_PIXEL: (B, 2), ACTION: (B, 5),
     }
     for key, shape in expected.items():
         if key in batch and tuple(batch[key].shape) != shape:
@@ -184,6 +188,10 @@ def augment_dense_batch(
         inside = (moved[:, 0] >= 0) & (moved[:, 0] < H) & (moved[:, 1] >= 0) & (moved[:, 1] < W)
         theta, shift = torch.where(inside, theta, 0.0), torch.where(inside[:, None], shift, 0.0)
         out[GRASP_PIXEL] = torch.where(inside[:, None], moved, batch[GRASP_PIXEL].float()).to(batch[GRASP_PIXEL].dtype)
+        if ACTION in batch:
+            executed = batch[ACTION].float()
+            alpha, beta = rotate_tilt_angles(executed[:, 3], executed[:, 4], theta)
+            out[ACTION] = torch.cat([executed[:, :3], alpha[:, None], beta[:, None]], dim=1).to(batch[ACTION].dtype)
     grid = _sampling_grid(theta, shift, H, W)
 
     valid = batch[OBS_MASK].float() if OBS_MASK in batch else (height_map > 0).float()

@@ -162,6 +162,18 @@ class UncGraspConfig(PreTrainedConfig):
     # interpolation, so the network trains on maps as sharp as those it sees at test time. Measured no better
     # (with lr_schedule="cosine": docs/results/offline_labels/report.md), so off.
     augment_quarter_turns: bool = False
+    # Augment grasp transitions as well (online learner steps): the maps, the executed cell and the
+    # executed (alpha, beta) turn and shift together, so one grasp teaches the critic in every
+    # orientation of its scene, as the paper does online. Off: each transition is seen as recorded.
+    augment_transitions: bool = False
+    # A grasp's outcome taught to the cup's neighbourhood as well (online learner steps): every cell within
+    # `outcome_disc_radius` [m] of the executed one, on the same surface (height within
+    # `outcome_disc_max_step` [m] of the executed cell's), takes the executed (alpha, beta) and the outcome,
+    # the disc's cells weighted equally and summing to one transition. A failed grasp then lowers Q on the
+    # patch it failed on, not at one cell beside which the argmax lands next (docs/results/online_learning).
+    # 0: the executed cell only (the paper). Needs local_transition_loss.
+    outcome_disc_radius: float = 0.0
+    outcome_disc_max_step: float = 0.005
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -202,6 +214,12 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
         if not 0.0 <= self.min_grasp_q < 1.0:
             raise ValueError(f"min_grasp_q must lie in [0, 1), got {self.min_grasp_q}")
+        if self.outcome_disc_radius < 0 or self.outcome_disc_max_step <= 0:
+            raise ValueError(f"outcome_disc_radius must be >= 0 and outcome_disc_max_step > 0 [m], got "
+                             f"{self.outcome_disc_radius}, {self.outcome_disc_max_step}")
+        if self.outcome_disc_radius > 0 and not self.local_transition_loss:
+            raise ValueError("outcome_disc_radius > 0 needs local_transition_loss=true (the disc is computed on the "
+                             "executed cells' crops)")
         if self.retry_exclusion_radius < 0 or self.retry_min_height_change <= 0:
             raise ValueError(f"retry_exclusion_radius must be >= 0 and retry_min_height_change > 0 [m], got "
                              f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")

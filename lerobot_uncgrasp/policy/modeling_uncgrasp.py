@@ -205,13 +205,43 @@ class UncGraspPolicy(PreTrainedPolicy):
         trunks' receptive field (computed from their layers) plus the normals' own reach."""
         return self.model.receptive_field_radius() + normals_radius(self.config.normals_smoothing)
 
-    def _embeddings_at(self, obs: dict[str, Tensor], pixels: Tensor) -> tuple[Tensor, Tensor]:
+    def _embeddings_at(self, obs: dict[str, Tensor], pixels: Tensor, reach: int = 0) -> tuple[Tensor, Tensor]:
         """(actor, critic) embeddings (B, N, C) at one pixel per sample, computed on crops of the
         maps that hold the pixels' receptive fields (the whole map when those are as large) and
-        decoded at full resolution only there: the same values, loss and gradients as the full map."""
-        crops, at = receptive_crops([obs[OBS_COLOR], obs[OBS_HEIGHT], obs[OBS_MASK]], pixels,
-                                    self.input_radius(), self.model.stride)
+        decoded at full resolution only there: the same values, loss and gradients as the full map.
+        With pixels (B, K, 2) within `reach` cells of each sample's first, (B, K, N, C) from one crop."""
+        centre = pixels[:, 0] if pixels.ndim == 3 else pixels
+        crops, at = receptive_crops([obs[OBS_COLOR], obs[OBS_HEIGHT], obs[OBS_MASK]], centre,
+                                    self.input_radius() + reach, self.model.stride)
+        if pixels.ndim == 3:
+            at = pixels - (centre - at)[:, None]
         return self.model.encode_at(self._network_input(*crops), at)
+
+    def _outcome_disc(self, obs: dict[str, Tensor], pixels: Tensor) -> tuple[Tensor, Tensor, int]:
+        """The cells a transition's outcome teaches (`outcome_disc_radius`): (B, K, 2) long, the executed
+        cell first, and their weights (B, K) (same surface, inside the map, valid depth; each row sums to
+        1), and the disc's reach in cells. K = 1 (weight 1) without the disc."""
+        R = self.config.outcome_disc_radius / self.grid.cell_size
+        reach = math.floor(R + 1e-6)
+        B = pixels.shape[0]
+        if reach < 1:
+            return pixels[:, None], torch.ones(B, 1, device=pixels.device), 0
+        d = torch.arange(-reach, reach + 1, device=pixels.device)
+        offsets = torch.cartesian_prod(d, d)
+        offsets = offsets[offsets.square().sum(dim=1) <= R**2 + 1e-6]
+        offsets = torch.cat([offsets.new_zeros(1, 2), offsets[offsets.abs().sum(dim=1) > 0]])  # (K, 2)
+        height, valid = obs[OBS_HEIGHT][:, 0], obs[OBS_MASK][:, 0] > 0.5
+        H, W = height.shape[-2:]
+        cells = pixels[:, None] + offsets[None]  # (B, K, 2)
+        inside = (cells >= 0).all(dim=2) & (cells[..., 0] < H) & (cells[..., 1] < W)
+        cells = torch.where(inside[..., None], cells, pixels[:, None])
+        b = torch.arange(B, device=pixels.device)[:, None]
+        at = height[b, cells[..., 0], cells[..., 1]]
+        step = (at - at[:, :1]).abs()
+        same = inside & valid[b, cells[..., 0], cells[..., 1]] & (step <= self.config.outcome_disc_max_step)
+        same[:, 0] = True
+        weight = same.float()
+        return cells, weight / weight.sum(dim=1, keepdim=True), reach
 
     def _critic_q(self, out: Tensor) -> Tensor:
         """Q (B, N, ...) from raw critic outputs (B, N, O, ...): the mean head (mv) or the quantile mean (qr)."""
@@ -398,12 +428,20 @@ class UncGraspPolicy(PreTrainedPolicy):
         online = has_transitions and not has_dense
         local = online and c.local_transition_loss
         device = self.log_temperature.device
+        if online and c.augment_transitions and self.training and isinstance(batch.get(ACTION), Tensor):
+            from lerobot_uncgrasp.policy.augmentation import augment_dense_batch
+
+            obs = self._checked_maps(batch)
+            batch = augment_dense_batch({**batch, **obs, GRASP_PIXEL: batch[GRASP_PIXEL].to(device),
+                                         ACTION: batch[ACTION].to(device)}, c)
         if local:
             # Only the executed pixels carry a loss: compute what they need (`_embeddings_at`).
             obs = self._checked_maps(batch)
             B = obs[OBS_HEIGHT].shape[0]
             pixels, executed, reward, attempted = self._transitions(batch, B)
-            actor_at, critic_at = self._embeddings_at(obs, pixels)
+            cells, cell_weight, reach = self._outcome_disc(obs, pixels)
+            actor_cells, critic_cells = self._embeddings_at(obs, cells, reach)  # (B, K, N, C)
+            actor_at, critic_at = actor_cells[:, 0], critic_cells[:, 0]
         else:
             obs, x, batch = self._cropped_dense_inputs(batch, crop) if crop else (*self._inputs(batch), batch)
             B = x.shape[0]
@@ -427,9 +465,15 @@ class UncGraspPolicy(PreTrainedPolicy):
         if has_transitions:
             if not local:
                 pixels, executed, reward, attempted = self._transitions(batch, B)
-            out_at = (self.model.critic_on_embedding(critic_at, executed) if local
-                      else self.model.critic_at(critic_emb, pixels, executed))  # (B, N, O)
-            critic_grasp = self._critic_pixel_loss(out_at, reward[:, None]) * attempted[:, None]  # (B, N)
+            if local:  # at every cell of the outcome's disc (only the executed one without it)
+                K = cells.shape[1]
+                out_cells = self.model.critic_on_embedding(critic_cells.flatten(0, 1), executed.repeat_interleave(K, dim=0))
+                cell_loss = self._critic_pixel_loss(out_cells, reward.repeat_interleave(K)[:, None]).reshape(B, K, N)
+                critic_grasp = (cell_loss * cell_weight[..., None]).sum(dim=1) * attempted[:, None]  # (B, N)
+                out_at = out_cells.reshape(B, K, *out_cells.shape[1:])[:, 0]  # (B, N, O)
+            else:
+                out_at = self.model.critic_at(critic_emb, pixels, executed)  # (B, N, O)
+                critic_grasp = self._critic_pixel_loss(out_at, reward[:, None]) * attempted[:, None]  # (B, N)
             per_agent = per_agent + critic_grasp
             n = attempted.sum().clamp_min(1.0)
             logs["critic_grasp_loss"] = (critic_grasp.sum() / (n * N)).item()

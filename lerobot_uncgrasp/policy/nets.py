@@ -125,15 +125,21 @@ class EnsembleTrunk(nn.Module):
     def forward_at(self, x: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
         """The embeddings at one pixel per sample, (B, E, C), pixels (B, 2) long (row, col) of x:
         equal to `forward(x)` gathered there, but the full-resolution decoder level runs at those
-        pixels only (its bilinear upsampling evaluated in closed form), not on the whole map."""
+        pixels only (its bilinear upsampling evaluated in closed form), not on the whole map.
+        With pixels (B, K, 2), K pixels per sample from one pass: (B, K, E, C)."""
         skips, h = self._encode(x)
         B, E, C = x.shape[0], self.members, self.out_channels
-        if not self.down:
-            return gather_pixels(h, pixels).reshape(B, E, C)
-        h = self._decode(skips, h, levels_down_to=1)
-        coarse = bilinear_at(self.up_coarse[0](h), pixels, tuple(x.shape[-2:])).reshape(B, E, C)
-        skip = gather_pixels(skips[0], pixels).reshape(B, E, C)
-        return F.relu(coarse + self.up_skip[0].pointwise(skip))
+        if self.down:
+            coarse_maps = self.up_coarse[0](self._decode(skips, h, levels_down_to=1))
+        out = []
+        for at in (pixels.unbind(1) if pixels.ndim == 3 else (pixels,)):
+            if not self.down:
+                out.append(gather_pixels(h, at).reshape(B, E, C))
+                continue
+            coarse = bilinear_at(coarse_maps, at, tuple(x.shape[-2:])).reshape(B, E, C)
+            skip = gather_pixels(skips[0], at).reshape(B, E, C)
+            out.append(F.relu(coarse + self.up_skip[0].pointwise(skip)))
+        return torch.stack(out, dim=1) if pixels.ndim == 3 else out[0]
 
     def _encode(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
         # In-place ReLUs on fresh sums and conv outputs: the network is memory-bound on CPU.
@@ -262,7 +268,8 @@ class EnsembleConvSAC(nn.Module):
 
     def encode_at(self, inputs: torch.Tensor, pixels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(actor, critic) embeddings at one pixel per sample, each (B, N, C): `encode` gathered at
-        `pixels` (B, 2), without decoding the full-resolution level everywhere."""
+        `pixels` (B, 2), without decoding the full-resolution level everywhere; at pixels (B, K, 2),
+        each (B, K, N, C)."""
         return self.actor_trunk.forward_at(inputs, pixels), self.critic_trunk.forward_at(inputs, pixels)
 
     def receptive_field_radius(self) -> int:

@@ -81,6 +81,22 @@ def test_the_replay_honours_the_policys_bootstrap_prob(tmp_path):
         bootstrap_weights(idx, 0, "bernoulli", seed=3, prob=0.0)
 
 
+def test_the_ensemble_learners_batch_carries_every_agents_view_as_weights(tmp_path):
+    from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
+
+    r = Replay(tmp_path / "replay", (H, W), num_agents=3, train_ratio=6, seed=5)
+    for s in range(10):
+        r.add(0, s, attempt(s))
+    batch, n = r.sample_ensemble(16, learner_step=7)
+    assert n == 10 and batch[BOOTSTRAP_WEIGHTS].shape == (16, 3) and batch[OBS_COLOR].shape == (16, 3, H, W)
+    # each row is the drawn transition's weight in each agent's view (the transition is found by its pixel)
+    for row, pixel in zip(batch[BOOTSTRAP_WEIGHTS], batch[GRASP_PIXEL], strict=True):
+        i = next(i for i in range(10) if tuple(attempt(i).pixel) == tuple(pixel))
+        assert np.array_equal(row, [bootstrap_weights(np.array([i]), j, "poisson", seed=5)[0] for j in range(3)])
+    assert all(r.learner_steps[j] == 7 for j in range(3))  # the pace is kept for all agents at once
+    assert r.sample_ensemble(16, learner_step=60)[0] is None  # 60 = 6 x 10 grasps
+
+
 def test_parameter_buffer_versions_and_complete_snapshots():
     p = ParameterBuffer(num_agents=2)
     assert p.pull(0) is None

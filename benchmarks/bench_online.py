@@ -2,13 +2,14 @@
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_online.py [--grasps 20] [--map 96x128] [--camera 640x480] \
         [--policy_path pretrained/offline-mv-n3-96x128-mixed] [--offline_dataset DS --offline_fraction 0.5] \
-        [--old_learner_step] [--two_nodes] [--out docs/results/speed/bench_online.json]
+        [--learner_threads 2] [--old_learner_step] [--two_nodes] [--out docs/results/speed/bench_online.json]
 
 Runs in the same process, so the ratios compare like with like:
   1. actors only (no learners, greedy): the grasp rate the twin and the acting policy allow;
   2. the full pipeline (UCB epistemic adaptive, 6 learner steps per grasp) with one learner process per
-     agent (the baseline) and 3. with one learner for the whole ensemble (`ensemble_learner`): grasps per
-     minute, achieved training steps per grasp, the share of the run the actor waited on the learners;
+     agent (the baseline) and 3. with one learner for the whole ensemble (`ensemble_learner`), with one
+     thread and with `--learner_threads`: grasps per minute, achieved training steps per grasp, the share
+     of the run the actor waited on the learners;
   4. with --old_learner_step, per-agent learners on the full-map learner step (local_transition_loss=false);
   5. with --two_nodes, per-agent learners on a second Ray node simulated locally
      (`ray.cluster_utils.Cluster`; same CPUs, so it shows the cost of crossing nodes, not a speed-up).
@@ -66,6 +67,7 @@ def main():
     ap.add_argument("--policy_path", default=None, help="an offline checkpoint to start from (default: a fresh policy)")
     ap.add_argument("--offline_dataset", default=None, help="a pretraining dataset whose frames the learners mix in")
     ap.add_argument("--offline_fraction", type=float, default=0.5)
+    ap.add_argument("--learner_threads", type=int, default=2, help="also run the ensemble learner with this many threads")
     ap.add_argument("--old_learner_step", action="store_true",
                     help="also run the pipeline with the full-map learner step (local_transition_loss=false)")
     ap.add_argument("--two_nodes", action="store_true")
@@ -82,6 +84,10 @@ def main():
         results["actors_only"] = run(tmp, "actors_only", False, args.grasps, **common)
         results["per_agent_learners"] = run(tmp, "full", True, args.grasps, **common, **mix)
         results["ensemble_learner"] = run(tmp, "full_ensemble", True, args.grasps, **common, **mix, ensemble_learner=True)
+        if args.learner_threads > 1:
+            results[f"ensemble_learner_{args.learner_threads}_threads"] = run(
+                tmp, "full_ensemble_threads", True, args.grasps, **common, **mix, ensemble_learner=True,
+                learner_threads=args.learner_threads)
         if args.old_learner_step:
             results["per_agent_old_learner_step"] = run(tmp, "full_old", True, args.grasps, **common, **mix,
                                                         policy_overrides={"local_transition_loss": False})

@@ -82,7 +82,7 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         results["actors_only"] = run(tmp, "actors_only", False, args.grasps, **common)
-        results["per_agent_learners"] = run(tmp, "full", True, args.grasps, **common, **mix)
+        results["per_agent_learners"] = run(tmp, "full", True, args.grasps, **common, **mix, ensemble_learner=False)
         results["ensemble_learner"] = run(tmp, "full_ensemble", True, args.grasps, **common, **mix, ensemble_learner=True)
         if args.learner_threads > 1:
             results[f"ensemble_learner_{args.learner_threads}_threads"] = run(
@@ -90,7 +90,7 @@ def main():
                 learner_threads=args.learner_threads)
         if args.old_learner_step:
             results["per_agent_old_learner_step"] = run(tmp, "full_old", True, args.grasps, **common, **mix,
-                                                        policy_overrides={"local_transition_loss": False})
+                                                        ensemble_learner=False, policy_overrides={"local_transition_loss": False})
         if args.two_nodes:
             from ray.cluster_utils import Cluster
 
@@ -99,7 +99,7 @@ def main():
             cluster.add_node(num_cpus=2, resources={"learner_node": 1}, node_ip_address="127.0.0.1")  # 3 learners x 0.5 CPU must fit
             try:
                 results["learners_on_second_node"] = run(tmp, "two_nodes", True, args.grasps, **common, **mix,
-                                                         ray_address=cluster.address,
+                                                         ensemble_learner=False, ray_address=cluster.address,
                                                          learner_resources={"learner_node": 0.01},
                                                          actor_resources={"actor_node": 0.01})
             except Exception as e:  # keep the single-node figures

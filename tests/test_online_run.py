@@ -46,7 +46,8 @@ def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     out = tmp_path / "run"
     policy = UncGraspConfig(**TINY_POLICY, ucb_schedule="cosine", ucb_schedule_steps=18)
     cfg = OnlineConfig(policy=policy, env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
-                       online_steps=18, checkpoint_every=6, sync_every=3, progress=False, log_every_s=0.3)
+                       online_steps=18, checkpoint_every=6, sync_every=3, progress=False, log_every_s=0.3,
+                       ensemble_learner=False)  # one learner per agent, so that one of them can be killed
     result, failure = {}, []
 
     def run():
@@ -102,9 +103,10 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
            "--env.type=uncgrasp_bin", *[f"--env.{k}={v}" for k, v in TINY_ENV.items()],
            "--policy.uncertainty=total", "--policy.ucb_ratio=2.0", "--online_steps=18", "--checkpoint_every=6", "--sync_every=3", "--progress=false",
            f"--output_dir={out}"]
+    first = cmd + ["--ensemble_learner=false"]  # one learner per agent
     env = dict(os.environ, HF_HUB_OFFLINE="1", MUJOCO_GL="egl")
     log = open(tmp_path / "first.log", "w")
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(first, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         _wait_for(out / "checkpoints" / "000006" / "training_state" / "online_state.json", 600, proc)
         time.sleep(1.0)
@@ -113,8 +115,8 @@ def test_driver_sigkill_and_rerun_resumes_with_the_replay_intact(tmp_path):
         proc.wait()
     before = load_grasp_attempts(out / "replay" / "actor_00")
     assert 1 <= len(before) <= 3
-    # Resumed by one learner for the whole ensemble: the per-agent checkpoint is its checkpoint too.
-    done = subprocess.run(cmd + ["--ensemble_learner=true"], env=env, capture_output=True, text=True, timeout=600)
+    # Resumed by one learner for the whole ensemble (the default): the per-agent checkpoint is its checkpoint too.
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     summary = json.loads((out / "online_summary.json").read_text())
     assert summary["learner_step"] == 18 and summary["grasps"] == 3
@@ -160,7 +162,7 @@ def test_two_actors_feed_one_replay(tmp_path):
     out = tmp_path / "run"
     cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=out,
                        online_steps=36, checkpoint_every=18, sync_every=3, num_actors=2, max_lead_grasps=2,
-                       progress=False, log_every_s=0.3, ensemble_learner=True)
+                       progress=False, log_every_s=0.3)
     result = run_online(cfg)
     assert result["grasps"] == 6 and result["learner_step"] == 36  # the budget, not one grasp more
     per_actor = [load_grasp_attempts(out / "replay" / f"actor_{k:02d}") for k in range(2)]

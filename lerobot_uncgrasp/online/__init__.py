@@ -1,4 +1,4 @@
-"""Online grasp learning on Ray: actors -> replay -> learners (one per ensemble agent) -> parameter buffer -> actors.
+"""Online grasp learning on Ray: actors -> replay -> a learner (the vectorised ensemble, or one per agent) -> parameter buffer -> actors.
 
 Entry point: `uncgrasp-online` (`lerobot_uncgrasp.scripts.uncgrasp_online:main`); `run_online(OnlineConfig)` from Python.
 """

@@ -45,14 +45,16 @@ class OnlineConfig:
     explore: bool = True
     collect_grasps: int = 100
 
-    # Learning: `online_steps` training steps per learner (one learner per ensemble agent), at
+    # Learning: `online_steps` training steps per agent, at
     # `train_ratio` steps per collected grasp; the grasp budget follows (3000 / 6 = 500 grasps).
     online_steps: int = 3000
     train_ratio: float = 6.0
     batch_size: int = 12
     # One learner process for the whole ensemble (the vectorised model, each agent's bootstrap view as
-    # per-sample weights) instead of one per agent: N fewer processes on a machine of few cores.
-    ensemble_learner: bool = False
+    # per-sample weights). false: one learner process per agent, each sampling its own view (the paper's
+    # layout; with a GPU per agent on a cluster). On 2 cores the ensemble learner runs 1.42x the grasps per
+    # minute and learns alike (docs/results/online_learning).
+    ensemble_learner: bool = True
     # Learners push weights to the parameter buffer every `sync_every` updates; actors pull them.
     sync_every: int = 10
     checkpoint_every: int = 500

@@ -4,8 +4,8 @@
         --policy.path=outputs/train/offline_mv/checkpoints/last/pretrained_model --output_dir=outputs/online_mv
 
 Actors (one per twin or cell) act with the ensemble and append every attempt to the replay; one
-learner per ensemble agent trains on its own bootstrap view at `train_ratio` steps per grasp (or,
-with `ensemble_learner`, one learner trains the vectorised ensemble, each agent's view as weights); a
+learner trains the vectorised ensemble, each agent on its own bootstrap view (as weights), at
+`train_ratio` steps per grasp (or, with `ensemble_learner=false`, one learner per agent); a
 parameter buffer carries weights from the learners to the actors every `sync_every` updates; this
 driver writes a LeRobot checkpoint every `checkpoint_every` learner steps and shows a live line.
 Rerunning the same command resumes from `checkpoints/last` with the replay intact.

@@ -33,13 +33,16 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=None, help="the learners' actor and critic lr (default: the checkpoint's)")
     ap.add_argument("--policy_override", action="append", default=[], metavar="FIELD=VALUE",
                     help="an UncGraspConfig field over the checkpoint's, repeatable (e.g. nll_beta=1.0)")
-    ap.add_argument("--ensemble_learner", action="store_true", help="one learner process for the whole ensemble")
+    ap.add_argument("--ensemble_learner", action="store_true", help="one learner process for the whole ensemble (the default)")
+    ap.add_argument("--per_agent_learners", action="store_true", help="one learner process per agent")
     ap.add_argument("--learner_threads", type=int, default=None, help="torch threads per learner process")
     args = ap.parse_args()
     env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, max_attempts=25,
                                map_height=args.map[0], map_width=args.map[1])
     mix = dict(offline_dataset_root=args.offline_dataset, offline_fraction=args.offline_fraction) if args.offline_dataset else {}
-    mix.update(ensemble_learner=args.ensemble_learner, learner_threads=args.learner_threads)
+    mix.update(learner_threads=args.learner_threads)
+    if args.ensemble_learner or args.per_agent_learners:
+        mix["ensemble_learner"] = not args.per_agent_learners
     summary = run_online_strategy(args.out, args.checkpoint, env, args.exploration, args.uncertainty, args.schedule,
                                   online_steps=args.steps, checkpoint_every=args.every, seed=args.seed,
                                   policy_overrides=[*([f"--actor_lr={args.lr}", f"--critic_lr={args.lr}"] if args.lr else []),

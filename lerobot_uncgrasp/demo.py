@@ -159,9 +159,9 @@ def run_demo(cfg: DemoConfig) -> Path:
         *([f"After 3000 online steps (`{cfg.paper_scale_path}`, loaded from `{paper_dir}`; made by the command in "
            "docs/results/online_frames/report.md, run s0): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
-        "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 30 min on 2 cores "
+        "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 20 min on 2 cores "
         f"at 96×128); this demo runs {cfg.online_steps} without them, and on {len(seeds)} scenes a 95 % interval is wide. "
-        "docs/results/offline_labels measures 3 such runs on 20 held-out hard scenes: +5.8 ± 3.2 points of success over "
+        "docs/results/online_learning measures 5 such runs on 20 held-out hard scenes: +6.6 ± 2.4 points of success over "
         "the offline policy (issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",

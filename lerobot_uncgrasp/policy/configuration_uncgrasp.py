@@ -164,13 +164,15 @@ class UncGraspConfig(PreTrainedConfig):
     augment_quarter_turns: bool = False
     # Augment grasp transitions as well (online learner steps): the maps, the executed cell and the
     # executed (alpha, beta) turn and shift together, so one grasp teaches the critic in every
-    # orientation of its scene, as the paper does online. Off: each transition is seen as recorded.
+    # orientation of its scene, as the paper does online. Off: each transition is seen as recorded (one run with
+    # it: -1.2 ± 4.7 points against the same run without, docs/results/online_learning).
     augment_transitions: bool = False
     # A grasp's outcome taught to the cup's neighbourhood as well (online learner steps): every cell within
     # `outcome_disc_radius` [m] of the executed one, on the same surface (height within
     # `outcome_disc_max_step` [m] of the executed cell's), takes the executed (alpha, beta) and the outcome,
     # the disc's cells weighted equally and summing to one transition. A failed grasp then lowers Q on the
-    # patch it failed on, not at one cell beside which the argmax lands next (docs/results/online_learning).
+    # patch it failed on, not at one cell beside which the argmax lands next. Measured at 1 cm in one run:
+    # 11.4 ± 3.3 points of success below the same run without it (docs/results/online_learning).
     # 0: the executed cell only (the paper). Needs local_transition_loss.
     outcome_disc_radius: float = 0.0
     outcome_disc_max_step: float = 0.005

@@ -22,7 +22,7 @@ $PY docs/results/twin/make_report.py --runs "offline (retry memory)=$PREV/offlin
     "epistemic adaptive, per-agent learners=$PREV/pooled_epi_frames_retry" \
     "epistemic adaptive, ensemble learner=$EVAL/pooled_epi_ens" \
     "epistemic adaptive, ensemble learner, transitions augmented=$EVAL/epi_aug_s0" \
-    $([ -d $EVAL/epi_disc_s0 ] && echo "epistemic adaptive, ensemble learner, outcome disc=$EVAL/epi_disc_s0") \
+    "epistemic adaptive, ensemble learner, outcome disc=$EVAL/epi_disc_s0" \
     "sac, per-agent learners=$PREV/pooled_sac_frames_retry" \
     labels=$PREV/labels_v "labels no-repeat=$PREV/labels_norep" oracle=$PREV/oracle random=$PREV/random --out $D
 $PY docs/results/online_frames/verdicts.py offline=$PREV/offline_retry "per-agent s0=$PREV/epi_frames_s0_retry" \

@@ -226,7 +226,7 @@ def test_the_policy_augments_transitions_only_in_training_and_only_when_asked():
                                                head_hidden=4, ensemble_size=2, bootstrap="none", augment_transitions=augment))
         policy.train()
         torch.manual_seed(1)
-        losses[augment] = float(policy.forward(dict(batch))[0])
+        losses[augment] = float(policy.forward(dict(batch))[0].detach())
         policy.eval()
         torch.manual_seed(1)
         losses[augment, "eval"] = float(policy.forward(dict(batch))[0])

@@ -79,6 +79,11 @@ def clip_grad_norm_per_agent(parameters, max_norm: float, num_agents: int) -> to
     return norms
 
 
+def build_optimizer(policy) -> torch.optim.Optimizer:
+    """The policy's optimizer preset over its parameter groups, as lerobot-train builds it."""
+    return policy.config.get_optimizer_preset().build(policy.get_optim_params())
+
+
 def replay_batch_to_tensors(batch: dict) -> dict:
     """A `Replay.sample` batch as tensors for the preprocessor. The maps are already in the policy's
     layout; color stays uint8 (the preprocessor scales it, `color_to_unit`). Copies: Ray hands out
@@ -123,7 +128,7 @@ class Learner:
         if not self.ensemble:
             del full
         self.preprocessor, _ = make_processors(self.policy.config, init_path)
-        self.optimizer = self._new_optimizer()
+        self.optimizer = build_optimizer(self.policy)
         self.grad_clip = float(getattr(self.policy.config, "grad_clip_norm", 0.0) or 0.0)
         self.step = int(start_step)
         latest = [ray.get(params.latest.remote(j)) for j in self.agents] if params is not None else [None]  # None: in process
@@ -160,9 +165,6 @@ class Learner:
     def _name(self) -> str:
         return "of the ensemble" if self.ensemble else str(self.agent)
 
-    def _new_optimizer(self):
-        return self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
-
     def _load_optimizer(self, path: Path) -> None:
         """A one-agent learner reads `path` itself; the ensemble reads `path/../learner_<j>` for each agent
         through one-agent optimizers (LeRobot's `load_optimizer_state`) and stacks them."""
@@ -173,8 +175,7 @@ class Learner:
             return
         states = []
         for j in self.agents:
-            single = build_agent(self.policy.config, self.policy, j)
-            opt = single.config.get_optimizer_preset().build(single.get_optim_params())
+            opt = build_optimizer(build_agent(self.policy.config, self.policy, j))
             states.append(load_optimizer_state(opt, path / f"learner_{j}").state_dict())
         self.optimizer.load_state_dict(merge_optimizer_states(states))
 

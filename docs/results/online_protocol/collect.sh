@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# The figures of docs/results/online_protocol/report.md.
+#   RUNS   this report's online runs (sac_s2, epi_fixed_s*, ale_s0, tot_s0, qr_epi_s0)
+#   EVAL   their evaluations (docs/results/twin/run_scenes.py outputs, retry memory on), and offline_qr10,
+#          epi_ens_s{0,1}_lcb1, curve_*
+#   PREV9  docs/results/offline_labels' evaluations (offline_retry, epi_frames_s{0,1,2}_retry, sac_frames_s{0,1}_retry,
+#          labels_v, labels_norep, oracle, random)
+#   PREV10 docs/results/online_learning's evaluations (epi_ens_s0, epi_ens_s1)
+#   bash docs/results/online_protocol/collect.sh RUNS EVAL PREV9 PREV10
+set -e
+RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/bin/python
+have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; }
+join() { local IFS=,; echo "$*"; }
+EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $([ -d $EVAL/sac_s2 ] && echo $EVAL/sac_s2))
+FIXED=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2); do echo $EVAL/$r; done))
+mkdir -p $EVAL/pooled
+$PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI_ADAPTIVE[@]}"
+$PY docs/results/online96/pool.py $EVAL/pooled/sac "${SAC[@]}"
+[ ${#FIXED[@]} -gt 0 ] && $PY docs/results/online96/pool.py $EVAL/pooled/epi_fixed "${FIXED[@]}"
+{
+  echo "# Paired differences (docs/results/online96/paired.py), success and clearing in points"
+  echo
+  pair() { echo "- $1: $($PY docs/results/online96/paired.py $2 $3 | tr '\n' ' ')"; }
+  pair "epistemic adaptive (5 runs) - offline" "$(join "${EPI_ADAPTIVE[@]}")" $PREV9/offline_retry
+  pair "sac (${#SAC[@]} runs) - offline" "$(join "${SAC[@]}")" $PREV9/offline_retry
+  [ ${#FIXED[@]} -gt 0 ] && pair "epistemic fixed (${#FIXED[@]} runs) - offline" "$(join "${FIXED[@]}")" $PREV9/offline_retry
+  pair "epistemic adaptive (5 runs) - sac (${#SAC[@]} runs), scene means" "$(join "${EPI_ADAPTIVE[@]}")" "$(join "${SAC[@]}")"
+  OTHER_UCB=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0); do echo $EVAL/$r; done))
+  [ ${#OTHER_UCB[@]} -gt 1 ] && pair "the other UCB runs (${#OTHER_UCB[@]}: fixed, aleatoric, total) - sac, scene means" \
+      "$(join "${OTHER_UCB[@]}")" "$(join "${SAC[@]}")"
+  [ ${#OTHER_UCB[@]} -gt 1 ] && pair "epistemic adaptive (5 runs) - the other UCB runs, scene means" \
+      "$(join "${EPI_ADAPTIVE[@]}")" "$(join "${OTHER_UCB[@]}")"
+  echo "- on the runs' means (docs/results/online_protocol/run_level.py):"
+  echo "  - epistemic adaptive - sac: $($PY $D/run_level.py "$(join "${EPI_ADAPTIVE[@]}")" "$(join "${SAC[@]}")" | tr '\n' ' ')"
+  [ ${#OTHER_UCB[@]} -gt 1 ] && echo "  - the other UCB runs - sac: $($PY $D/run_level.py "$(join "${OTHER_UCB[@]}")" "$(join "${SAC[@]}")" | tr '\n' ' ')"
+  for r in $(have ale_s0 tot_s0); do pair "$r - offline" $EVAL/$r $PREV9/offline_retry; done
+  for r in $(have ale_s0 tot_s0 epi_fixed_s0); do pair "$r - epistemic adaptive s0" $EVAL/$r $PREV10/epi_ens_s0; done
+  [ -f $EVAL/qr_epi_s0/metrics.json ] && pair "QR-10 epistemic adaptive s0 - offline QR-10" $EVAL/qr_epi_s0 $EVAL/offline_qr10
+  [ -f $EVAL/offline_qr10/metrics.json ] && pair "offline QR-10 - offline MV" $EVAL/offline_qr10 $PREV9/offline_retry
+  for s in s0 s1; do
+    [ -f $EVAL/epi_ens_${s}_lcb1/metrics.json ] && pair "epistemic adaptive $s, greedy by Q - std - by Q" $EVAL/epi_ens_${s}_lcb1 $PREV10/epi_ens_$s
+  done
+  true
+} > $D/paired.md
+RUNS_ARGS=("offline MV=$PREV9/offline_retry")
+[ -f $EVAL/offline_qr10/metrics.json ] && RUNS_ARGS+=("offline QR-10=$EVAL/offline_qr10")
+RUNS_ARGS+=("epistemic adaptive (5 runs)=$EVAL/pooled/epi_adaptive")
+[ ${#FIXED[@]} -gt 0 ] && RUNS_ARGS+=("epistemic fixed (${#FIXED[@]} runs)=$EVAL/pooled/epi_fixed")
+[ -f $EVAL/ale_s0/metrics.json ] && RUNS_ARGS+=("aleatoric adaptive s0=$EVAL/ale_s0")
+[ -f $EVAL/tot_s0/metrics.json ] && RUNS_ARGS+=("total adaptive s0=$EVAL/tot_s0")
+[ -f $EVAL/qr_epi_s0/metrics.json ] && RUNS_ARGS+=("QR-10 epistemic adaptive s0=$EVAL/qr_epi_s0")
+RUNS_ARGS+=("sac (${#SAC[@]} runs)=$EVAL/pooled/sac")
+for s in s0 s1; do
+  [ -f $EVAL/epi_ens_${s}_lcb1/metrics.json ] && RUNS_ARGS+=("epistemic adaptive $s, greedy by Q - std=$EVAL/epi_ens_${s}_lcb1")
+done
+RUNS_ARGS+=(labels=$PREV9/labels_v "labels no-repeat=$PREV9/labels_norep" oracle=$PREV9/oracle random=$PREV9/random)
+$PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
+ONLINE=$(for r in sac_s2 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done)
+$PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
+$PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
+    $(for r in $(have epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
+mkdir -p $D/metrics $D/runs
+for e in $(cd $EVAL && ls -d */ | sed 's#/$##'); do
+  [ -f $EVAL/$e/metrics.json ] && mkdir -p $D/metrics/$e && cp $EVAL/$e/metrics.json $D/metrics/$e/
+done
+for p in epi_adaptive sac epi_fixed; do
+  [ -f $EVAL/pooled/$p/metrics.json ] && mkdir -p $D/metrics/pooled_$p && cp $EVAL/pooled/$p/metrics.json $D/metrics/pooled_$p/
+done
+for r in $ONLINE; do mkdir -p $D/runs/$(basename $r) && cp $r/online_summary.json $D/runs/$(basename $r)/; done

@@ -40,6 +40,8 @@ SHIPPED_OFFLINE_MV_96_MIXED = "uncgrasp/offline-mv-n3-96x128-mixed"
 # Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it, half of the learner steps on
 # its pretraining frames (docs/results/online_frames, run s0).
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
+# The QR-10 twin of the mixed MV checkpoint: the same command with configs/offline_qr.json (docs/results/online_protocol).
+SHIPPED_OFFLINE_QR_96_MIXED = "uncgrasp/offline-qr10-n3-96x128-mixed"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
     SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
@@ -47,6 +49,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV_96: "offline-mv-n3-96x128",
     SHIPPED_OFFLINE_MV_96_MIXED: "offline-mv-n3-96x128-mixed",
     SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
+    SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

@@ -9,10 +9,11 @@
 #   bash docs/results/online_protocol/collect.sh RUNS EVAL PREV9 PREV10
 set -e
 RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/bin/python
-have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; }
+# the named evaluations that exist (always succeeds: set -e)
+have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; true; }
 join() { local IFS=,; echo "$*"; }
 EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $([ -d $EVAL/sac_s2 ] && echo $EVAL/sac_s2))
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(for r in $(have sac_s2); do echo $EVAL/$r; done))
 FIXED=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2); do echo $EVAL/$r; done))
 mkdir -p $EVAL/pooled
 $PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI_ADAPTIVE[@]}"
@@ -56,13 +57,16 @@ for s in s0 s1; do
 done
 RUNS_ARGS+=(labels=$PREV9/labels_v "labels no-repeat=$PREV9/labels_norep" oracle=$PREV9/oracle random=$PREV9/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
-ONLINE=$(for r in sac_s2 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done)
+ONLINE=$(for r in sac_s2 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done; true)
 $PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
 $PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
     $(for r in $(have epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
 mkdir -p $D/metrics $D/runs
 for e in $(cd $EVAL && ls -d */ | sed 's#/$##'); do
   [ -f $EVAL/$e/metrics.json ] && mkdir -p $D/metrics/$e && cp $EVAL/$e/metrics.json $D/metrics/$e/
+done
+for m in $EVAL/curve/*/metrics.json; do
+  [ -f $m ] && mkdir -p $D/metrics/curve/$(basename $(dirname $m)) && cp $m $D/metrics/curve/$(basename $(dirname $m))/
 done
 for p in epi_adaptive sac epi_fixed; do
   [ -f $EVAL/pooled/$p/metrics.json ] && mkdir -p $D/metrics/pooled_$p && cp $EVAL/pooled/$p/metrics.json $D/metrics/pooled_$p/

@@ -42,6 +42,9 @@ SHIPPED_OFFLINE_MV_96_MIXED = "uncgrasp/offline-mv-n3-96x128-mixed"
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
 # The QR-10 twin of the mixed MV checkpoint: the same command with configs/offline_qr.json (docs/results/online_protocol).
 SHIPPED_OFFLINE_QR_96_MIXED = "uncgrasp/offline-qr10-n3-96x128-mixed"
+# Its online counterpart: 3000 online steps of epistemic-adaptive UCB from it, in the MV runs' regime
+# (docs/results/online_protocol, run qr_epi_s0).
+SHIPPED_ONLINE_QR_96 = "uncgrasp/epistemic-adaptive-qr10-n3-96x128"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
     SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
@@ -50,6 +53,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV_96_MIXED: "offline-mv-n3-96x128-mixed",
     SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
     SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
+    SHIPPED_ONLINE_QR_96: "epistemic-adaptive-qr10-n3-96x128",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

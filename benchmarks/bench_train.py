@@ -19,6 +19,7 @@ Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train a
                                above force the channels-last encoder on every trunk);
   dense/crop/agent[/blocks1]   one agent's dense step on the crops, N of them against dense/crop/ensemble
                                (dense/crop/blocks1: the same with a 1-block trunk);
+  dense/crop<S>/blocks1        with --compare_crops S ...: dense/crop/blocks1 on S x S crops instead;
   .../local/ensemble           the N agents' learner steps as one vectorised step (at the full map), against
                                N one-agent steps; .../blocks1 the same with a 1-block trunk.
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
@@ -160,6 +161,8 @@ def main() -> None:
     ap.add_argument("--batch_size", type=int, default=12)
     ap.add_argument("--ensemble_size", type=int, default=3)
     ap.add_argument("--crop", type=int, nargs=2, default=[64, 64], help="the dense crop compared with the whole map (the default dense_crop)")
+    ap.add_argument("--compare_crops", type=int, nargs="*", default=[], metavar="S",
+                    help="square dense crops S x S to time against --crop, with the 1-block trunk (dense/crop<S>/blocks1)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
@@ -182,6 +185,9 @@ def main() -> None:
         "dense/crop/blocks1": make_step(dense, channels_last=False, ensemble_size=N, dense_crop=list(args.crop), trunk_blocks=1),
         "dense/crop/agent/blocks1": make_step(dense, ensemble_size=1, bootstrap="none", dense_crop=list(args.crop), trunk_blocks=1),
     }
+    for size in args.compare_crops:
+        cases[f"dense/crop{size}/blocks1"] = make_step(dense, channels_last=False, ensemble_size=N, dense_crop=[size, size],
+                                                       trunk_blocks=1)
     for (h, w) in ((h2, w2), (H, W)):
         t = transition_batch(B, h, w)
         learner = dict(ensemble_size=1, bootstrap="none")
@@ -240,6 +246,9 @@ def main() -> None:
         f"transition local, 1-block / default trunk at {H}x{W}":
             ratio(f"transition/{H}x{W}/local/blocks1", f"transition/{H}x{W}/local"),
     }
+    for size in args.compare_crops:
+        result["ratios_cpu"][f"dense crop {size}x{size} / {args.crop[0]}x{args.crop[1]}, 1-block trunk"] = \
+            ratio(f"dense/crop{size}/blocks1", "dense/crop/blocks1")
     result["ratios_cpu"] = {k: v for k, v in result["ratios_cpu"].items() if v is not None}
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     for name, t in result["cases"].items():

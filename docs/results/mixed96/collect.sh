@@ -23,6 +23,6 @@ $PY docs/results/twin/make_report.py --runs "${runs[@]}" labels=$TWIN/labels "la
     oracle=$TWIN/oracle2 random=$TWIN/random --out $D
 done_runs=$(ls $RUNS/*/online_summary.json | xargs -n1 dirname)
 $PY $D/runs_table.py $done_runs > $D/runs.md
-mkdir -p $D/metrics $D/runs
-for e in $(ls -d $EVAL/*/ | sed 's#/$##'); do mkdir -p $D/metrics/$(basename $e); cp $e/metrics.json $D/metrics/$(basename $e)/ 2>/dev/null || true; done
-for r in $done_runs; do mkdir -p $D/runs/$(basename $r); cp $r/online_summary.json $D/runs/$(basename $r)/; done
+source docs/results/keep.sh
+keep_metrics $D $EVAL
+keep_runs $D $RUNS $(for r in $done_runs; do basename $r; done)

@@ -20,10 +20,9 @@ $PY docs/results/twin/make_report.py --runs "offline greedy=$EVAL/offline_v" "of
     "labels near 0.9=$EVAL/labels_near0.9" oracle=$EVAL/oracle random=$EVAL/random --out $D
 $PY docs/results/online_frames/verdicts.py offline=$EVAL/offline_v "offline retry=$EVAL/offline_retry" \
     "online s0 retry=$EVAL/epi_frames_s0_retry" labels=$EVAL/labels_v "labels no-repeat=$EVAL/labels_norep" > $D/verdicts.md
-mkdir -p $D/attempts $D/metrics
+mkdir -p $D/attempts
 cp $ATTEMPTS/greedy.jsonl $ATTEMPTS/retry.jsonl $D/attempts/
 for f in greedy retry; do $PY $D/pick_outcomes.py --summary $D/attempts/$f.jsonl; done > $D/attempts/summary.md
 $PY $D/plot_picks.py $D/picks.png "greedy=$D/attempts/greedy.jsonl" "retry memory=$D/attempts/retry.jsonl"
-for e in $(cd $EVAL && ls -d */ | sed 's#/$##'); do
-  [ -f $EVAL/$e/metrics.json ] && mkdir -p $D/metrics/$e && cp $EVAL/$e/metrics.json $D/metrics/$e/
-done
+source docs/results/keep.sh
+keep_metrics $D $EVAL

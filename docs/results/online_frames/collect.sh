@@ -21,8 +21,6 @@ $PY $D/curve.py $EVAL $EVAL/labels_v $runs
 $PY $D/verdicts.py offline=$EVAL/offline_v labels=$EVAL/labels_v "shipped online=$EVAL/shipped_online_v" \
     $(for r in $runs; do echo "$r=$EVAL/$r"; done) > $D/verdicts.md
 $PY docs/results/mixed96/runs_table.py $(for r in $runs; do echo $RUNS/$r; done) > $D/runs.md
-mkdir -p $D/metrics $D/runs
-for e in $(cd $EVAL && ls -d */ */*/ | sed 's#/$##' | grep -v episodes); do
-  [ -f $EVAL/$e/metrics.json ] && mkdir -p $D/metrics/$e && cp $EVAL/$e/metrics.json $D/metrics/$e/
-done
-for r in $runs; do mkdir -p $D/runs/$r; cp $RUNS/$r/online_summary.json $D/runs/$r/; done
+source docs/results/keep.sh
+keep_metrics $D $EVAL
+keep_runs $D $RUNS $runs

@@ -61,14 +61,6 @@ ONLINE=$(for r in sac_s2 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr
 $PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
 $PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
     $(for r in $(have epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
-mkdir -p $D/metrics $D/runs
-for e in $(cd $EVAL && ls -d */ | sed 's#/$##'); do
-  [ -f $EVAL/$e/metrics.json ] && mkdir -p $D/metrics/$e && cp $EVAL/$e/metrics.json $D/metrics/$e/
-done
-for m in $EVAL/curve/*/metrics.json; do
-  [ -f $m ] && mkdir -p $D/metrics/curve/$(basename $(dirname $m)) && cp $m $D/metrics/curve/$(basename $(dirname $m))/
-done
-for p in epi_adaptive sac epi_fixed; do
-  [ -f $EVAL/pooled/$p/metrics.json ] && mkdir -p $D/metrics/pooled_$p && cp $EVAL/pooled/$p/metrics.json $D/metrics/pooled_$p/
-done
-for r in $ONLINE; do mkdir -p $D/runs/$(basename $r) && cp $r/online_summary.json $D/runs/$(basename $r)/; done
+source docs/results/keep.sh
+keep_metrics $D $EVAL
+keep_runs $D $RUNS $(for r in $ONLINE; do basename $r; done)

@@ -1,0 +1,19 @@
+# Sourced by the reports' collect.sh: what a report keeps of the evaluations and online runs it cites.
+#   keep_metrics D BASE [NAME...]  BASE/NAME/metrics.json -> D/metrics/NAME/; without NAMEs, every NAME one or two
+#                                  folders deep under BASE that has one (pooled/sac, curve/epi_s0_000500, ...)
+#   keep_runs D BASE NAME...       BASE/NAME/online_summary.json -> D/runs/NAME/
+# A NAME without the file is skipped, and both always succeed, so a collect.sh under `set -e` goes on past a run
+# that is not there yet.
+keep_metrics() {
+  local d=$1 base=$2; shift 2
+  [ $# -gt 0 ] || set -- $(cd "$base" && ls -d */ */*/ 2>/dev/null | sed 's#/$##')
+  _keep "$d/metrics" metrics.json "$base" "$@"
+}
+keep_runs() { _keep "$1/runs" online_summary.json "${@:2}"; }
+_keep() {
+  local dest=$1 file=$2 base=$3 name; shift 3
+  for name in "$@"; do
+    [ -f "$base/$name/$file" ] && mkdir -p "$dest/$name" && cp "$base/$name/$file" "$dest/$name/"
+  done
+  true
+}

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The figures of docs/results/online_protocol/report.md.
-#   RUNS   this report's online runs (sac_s2, epi_fixed_s*, ale_s0, tot_s0, qr_epi_s0)
+#   RUNS   this report's online runs (sac_s2, sac_s3, epi_fixed_s*, ale_s0, tot_s0, qr_epi_s0)
 #   EVAL   their evaluations (docs/results/twin/run_scenes.py outputs, retry memory on), and offline_qr10,
 #          epi_ens_s{0,1}_lcb1, curve_*
 #   PREV9  docs/results/offline_labels' evaluations (offline_retry, epi_frames_s{0,1,2}_retry, sac_frames_s{0,1}_retry,
@@ -13,7 +13,7 @@ RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/
 have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; true; }
 join() { local IFS=,; echo "$*"; }
 EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(for r in $(have sac_s2); do echo $EVAL/$r; done))
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(for r in $(have sac_s2 sac_s3); do echo $EVAL/$r; done))
 FIXED=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2); do echo $EVAL/$r; done))
 mkdir -p $EVAL/pooled
 $PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI_ADAPTIVE[@]}"
@@ -57,7 +57,7 @@ for s in s0 s1; do
 done
 RUNS_ARGS+=(labels=$PREV9/labels_v "labels no-repeat=$PREV9/labels_norep" oracle=$PREV9/oracle random=$PREV9/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
-ONLINE=$(for r in sac_s2 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done; true)
+ONLINE=$(for r in sac_s2 sac_s3 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done; true)
 $PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
 $PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
     $(for r in $(have epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md

@@ -34,6 +34,7 @@ from lerobot_uncgrasp.constants import (
 from lerobot_uncgrasp.perception import normals_from_height
 from lerobot_uncgrasp.perception.normals import normals_radius
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+from lerobot_uncgrasp.policy.losses import quantile_huber_loss
 from lerobot_uncgrasp.policy.nets import (
     INPUT_CHANNELS,
     EnsembleConvSAC,
@@ -85,6 +86,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             trunk_blocks=config.trunk_blocks,
             head_hidden=config.head_hidden,
             max_tilt=config.max_tilt,
+            q_readout="first" if config.critic == "mv" else "mean",
         )
         self.log_temperature = nn.Parameter(
             torch.full((N,), math.log(config.temperature_init)), requires_grad=config.learn_temperature
@@ -300,8 +302,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             score, delta = maps["q_ucb"], self.ucb_delta
         else:
             action_map = self._sample_ensemble_action_map(internals["mean"], internals["log_std"])
-            out = self.model.critic(internals["state_features"], action_map.unsqueeze(1))
-            score = q_map = self._critic_q(out).mean(dim=1)  # Q of the sampled actions
+            score = q_map = self.model.critic_q(internals["state_features"], action_map.unsqueeze(1)).mean(dim=1)  # Q of the sampled actions
         height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
         B, H, W = score.shape
         self._exclude_unchanged_picks(height, mask)
@@ -498,13 +499,12 @@ class UncGraspPolicy(PreTrainedPolicy):
             action = squash_tilt(mean, c.max_tilt)
             log_pi = None
         if online:
-            q_actor = self._critic_q(
-                self.model.critic_on_embedding(critic_at.detach(), action, detach_weights=True) if local
-                else self.model.critic_at(critic_emb.detach(), pixels, action, detach_weights=True))
+            q_actor = (self.model.critic_q_on_embedding(critic_at.detach(), action, detach_weights=True) if local
+                       else self.model.critic_q_at(critic_emb.detach(), pixels, action, detach_weights=True))
             temperature = self.log_temperature.exp().detach()[None, :]
             valid_n = attempted[:, None]  # (B, 1): one pixel per sample
         else:
-            q_actor = self._critic_q(self.model.critic(state_features.detach(), action, detach_weights=True))
+            q_actor = self.model.critic_q(state_features.detach(), action, detach_weights=True)
             temperature = self.log_temperature.exp().detach()[None, :, None, None]
             valid_n = valid.unsqueeze(1)
 
@@ -546,11 +546,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             nll = 0.5 * (torch.log(var) + (target - q).square() / var)
             beta = self.config.nll_beta
             return nll if beta == 0 else nll * var.detach() ** beta
-        kappa = self.config.huber_kappa
-        u = target.unsqueeze(2) - out  # (B, N, K, ...)
-        huber = torch.where(u.abs() <= kappa, 0.5 * u.square(), kappa * (u.abs() - 0.5 * kappa))
-        taus = self.quantile_taus.reshape(1, 1, -1, *([1] * (out.ndim - 3)))
-        return ((taus - (u.detach() < 0).float()).abs() * huber / kappa).mean(dim=2)
+        return quantile_huber_loss(out, target, self.quantile_taus, self.config.huber_kappa)
 
     def _dense_crop_size(self) -> tuple[int, int] | None:
         """The (rows, cols) of the dense training crops, None for the whole map (no `dense_crop`, or

@@ -237,6 +237,9 @@ class EnsembleConvSAC(nn.Module):
     `actor(actor_emb)` -> pre-squash mean and log-std (B, N, 2, H, W);
     `critic(critic_state_features(critic_emb), action (B, N or 1, 2, H, W))` -> (B, N, O, H, W)
     with O = 2 (mv: mean, raw variance) or K (qr: quantiles); `critic_at` does one pixel per sample.
+    `critic_q` and `critic_q_on_embedding` give Q alone (B, N, ...), read out by `q_readout` (the first
+    output, or the mean of the outputs) through one collapsed output row: the output layer is linear, so
+    the mean of its K rows is one row, and the actor's pass costs 1/K of the output layer.
     """
 
     def __init__(
@@ -247,11 +250,15 @@ class EnsembleConvSAC(nn.Module):
         trunk_blocks: int,
         head_hidden: int,
         max_tilt: float,
+        q_readout: str = "first",
     ):
         super().__init__()
+        if q_readout not in ("first", "mean"):
+            raise ValueError(f"q_readout must be 'first' (mv: the mean head) or 'mean' (qr: the quantiles' mean), got {q_readout!r}")
         N = ensemble_size
         self.ensemble_size = N
         self.critic_outputs = critic_outputs
+        self.q_readout = q_readout
         self.max_tilt = max_tilt
         self.actor_trunk = EnsembleTrunk(N, INPUT_CHANNELS, list(trunk_channels), trunk_blocks)
         self.critic_trunk = EnsembleTrunk(N, INPUT_CHANNELS, list(trunk_channels), trunk_blocks)
@@ -311,6 +318,39 @@ class EnsembleConvSAC(nn.Module):
         feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
         h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
         return _conv(self.critic_out, h, detach_weights).reshape(B, N, self.critic_outputs, H, W)
+
+    def critic_q(self, state_features: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """Q (B, N, H, W) of `critic`'s outputs, computed through the collapsed output row (`_q_row`)."""
+        B, _, H, W = state_features.shape
+        N = self.ensemble_size
+        feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
+        h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
+        return ensemble_conv(h, *self._q_row(detach_weights)).reshape(B, N, H, W)
+
+    def critic_q_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """Q (B, N) of `critic_on_embedding`'s outputs, through the collapsed output row."""
+        B, N = emb.shape[0], self.ensemble_size
+        action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
+        feats = action_features(action, self.max_tilt)
+        h = F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
+                   inplace=True)
+        weight, bias = self._q_row(detach_weights)
+        return (torch.einsum("bei,eoi->beo", h, weight[..., 0, 0]) + bias)[..., 0]
+
+    def critic_q_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
+                    detach_weights: bool = False) -> torch.Tensor:
+        """Q (B, N) of `critic_at`'s outputs, through the collapsed output row."""
+        emb = gather_pixels(critic_emb, pixels).reshape(critic_emb.shape[0], self.ensemble_size, self.embedding_channels)
+        return self.critic_q_on_embedding(emb, action, detach_weights)
+
+    def _q_row(self, detach_weights: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """The output layer's Q row: weight (N, 1, hidden, 1, 1) and bias (N, 1)."""
+        weight, bias = self.critic_out.weight, self.critic_out.bias
+        if detach_weights:
+            weight, bias = weight.detach(), bias.detach()
+        if self.q_readout == "first":
+            return weight[:, :1], bias[:, :1]
+        return weight.mean(dim=1, keepdim=True), bias.mean(dim=1, keepdim=True)
 
     def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
                   detach_weights: bool = False) -> torch.Tensor:

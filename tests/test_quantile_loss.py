@@ -83,8 +83,8 @@ def test_the_one_pass_quantile_loss_and_its_gradient_equal_the_eager_definition(
 @pytest.mark.parametrize("readout", ["mean", "first"])
 def test_the_collapsed_q_row_gives_the_critics_q_and_its_input_gradient(readout):
     torch.manual_seed(0)
-    N, O, B, H, W = 2, 5, 3, 4, 6
-    model = EnsembleConvSAC(N, O, trunk_channels=[4], trunk_blocks=0, head_hidden=8, max_tilt=0.5,
+    N, outputs, B, H, W = 2, 5, 3, 4, 6
+    model = EnsembleConvSAC(N, outputs, trunk_channels=[4], trunk_blocks=0, head_hidden=8, max_tilt=0.5,
                             q_readout=readout).double()
     readout_q = (lambda out: out.mean(dim=2)) if readout == "mean" else (lambda out: out[:, :, 0])
     features = torch.randn(B, N * 8, H, W, dtype=torch.float64, requires_grad=True)

@@ -23,6 +23,6 @@ $PY docs/results/twin/make_report.py --runs "${runs[@]}" labels=$TWIN/labels "la
     oracle=$TWIN/oracle2 random=$TWIN/random --out $D
 done_runs=$(ls $RUNS/*/online_summary.json | xargs -n1 dirname)
 $PY $D/runs_table.py $done_runs > $D/runs.md
-source docs/results/keep.sh
+source docs/results/lib.sh
 keep_metrics $D $EVAL
 keep_runs $D $RUNS $(for r in $done_runs; do basename $r; done)

@@ -24,5 +24,5 @@ mkdir -p $D/attempts
 cp $ATTEMPTS/greedy.jsonl $ATTEMPTS/retry.jsonl $D/attempts/
 for f in greedy retry; do $PY $D/pick_outcomes.py --summary $D/attempts/$f.jsonl; done > $D/attempts/summary.md
 $PY $D/plot_picks.py $D/picks.png "greedy=$D/attempts/greedy.jsonl" "retry memory=$D/attempts/retry.jsonl"
-source docs/results/keep.sh
+source docs/results/lib.sh
 keep_metrics $D $EVAL

@@ -21,6 +21,6 @@ $PY $D/curve.py $EVAL $EVAL/labels_v $runs
 $PY $D/verdicts.py offline=$EVAL/offline_v labels=$EVAL/labels_v "shipped online=$EVAL/shipped_online_v" \
     $(for r in $runs; do echo "$r=$EVAL/$r"; done) > $D/verdicts.md
 $PY docs/results/mixed96/runs_table.py $(for r in $runs; do echo $RUNS/$r; done) > $D/runs.md
-source docs/results/keep.sh
+source docs/results/lib.sh
 keep_metrics $D $EVAL
 keep_runs $D $RUNS $runs

@@ -28,7 +28,7 @@ $PY docs/results/twin/make_report.py --runs "offline (retry memory)=$PREV/offlin
 $PY docs/results/online_frames/verdicts.py offline=$PREV/offline_retry "per-agent s0=$PREV/epi_frames_s0_retry" \
     $(for r in $ens epi_aug_s0 epi_disc_s0; do [ -d $EVAL/$r ] && echo "$r=$EVAL/$r"; done) labels=$PREV/labels_v > $D/verdicts.md
 $PY docs/results/mixed96/runs_table.py $(for r in $ens epi_aug_s0 epi_disc_s0; do [ -d $RUNS/$r ] && echo $RUNS/$r; done) > $D/runs.md
-source docs/results/keep.sh
+source docs/results/lib.sh
 keep_metrics $D $EVAL
 keep_runs $D $RUNS $ens epi_aug_s0 epi_disc_s0
 cp $BENCH $D/bench_online.json

@@ -9,12 +9,11 @@
 #   bash docs/results/online_protocol/collect.sh RUNS EVAL PREV9 PREV10
 set -e
 RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/bin/python
-# the named evaluations that exist (always succeeds: set -e)
-have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; true; }
+source docs/results/lib.sh
 join() { local IFS=,; echo "$*"; }
 EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(for r in $(have sac_s2 sac_s3); do echo $EVAL/$r; done))
-FIXED=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2); do echo $EVAL/$r; done))
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(have $EVAL sac_s2 sac_s3))
+FIXED=($(have $EVAL epi_fixed_s0 epi_fixed_s1 epi_fixed_s2))
 mkdir -p $EVAL/pooled
 $PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI_ADAPTIVE[@]}"
 $PY docs/results/online96/pool.py $EVAL/pooled/sac "${SAC[@]}"
@@ -22,12 +21,11 @@ $PY docs/results/online96/pool.py $EVAL/pooled/sac "${SAC[@]}"
 {
   echo "# Paired differences (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair() { echo "- $1: $($PY docs/results/online96/paired.py $2 $3 | tr '\n' ' ')"; }
   pair "epistemic adaptive (5 runs) - offline" "$(join "${EPI_ADAPTIVE[@]}")" $PREV9/offline_retry
   pair "sac (${#SAC[@]} runs) - offline" "$(join "${SAC[@]}")" $PREV9/offline_retry
   [ ${#FIXED[@]} -gt 0 ] && pair "epistemic fixed (${#FIXED[@]} runs) - offline" "$(join "${FIXED[@]}")" $PREV9/offline_retry
   pair "epistemic adaptive (5 runs) - sac (${#SAC[@]} runs), scene means" "$(join "${EPI_ADAPTIVE[@]}")" "$(join "${SAC[@]}")"
-  OTHER_UCB=($(for r in $(have epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0); do echo $EVAL/$r; done))
+  OTHER_UCB=($(have $EVAL epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0))
   [ ${#OTHER_UCB[@]} -gt 1 ] && pair "the other UCB runs (${#OTHER_UCB[@]}: fixed, aleatoric, total) - sac, scene means" \
       "$(join "${OTHER_UCB[@]}")" "$(join "${SAC[@]}")"
   [ ${#OTHER_UCB[@]} -gt 1 ] && pair "epistemic adaptive (5 runs) - the other UCB runs, scene means" \
@@ -35,12 +33,12 @@ $PY docs/results/online96/pool.py $EVAL/pooled/sac "${SAC[@]}"
   echo "- on the runs' means (docs/results/online_protocol/run_level.py):"
   echo "  - epistemic adaptive - sac: $($PY $D/run_level.py "$(join "${EPI_ADAPTIVE[@]}")" "$(join "${SAC[@]}")" | tr '\n' ' ')"
   [ ${#OTHER_UCB[@]} -gt 1 ] && echo "  - the other UCB runs - sac: $($PY $D/run_level.py "$(join "${OTHER_UCB[@]}")" "$(join "${SAC[@]}")" | tr '\n' ' ')"
-  for r in $(have ale_s0 tot_s0); do pair "$r - offline" $EVAL/$r $PREV9/offline_retry; done
-  for r in $(have ale_s0 tot_s0 epi_fixed_s0); do pair "$r - epistemic adaptive s0" $EVAL/$r $PREV10/epi_ens_s0; done
-  [ -f $EVAL/qr_epi_s0/metrics.json ] && pair "QR-10 epistemic adaptive s0 - offline QR-10" $EVAL/qr_epi_s0 $EVAL/offline_qr10
-  [ -f $EVAL/offline_qr10/metrics.json ] && pair "offline QR-10 - offline MV" $EVAL/offline_qr10 $PREV9/offline_retry
+  for r in $(have $EVAL ale_s0 tot_s0); do pair "$(basename $r) - offline" $r $PREV9/offline_retry; done
+  for r in $(have $EVAL ale_s0 tot_s0 epi_fixed_s0); do pair "$(basename $r) - epistemic adaptive s0" $r $PREV10/epi_ens_s0; done
+  pair "QR-10 epistemic adaptive s0 - offline QR-10" $EVAL/qr_epi_s0 $EVAL/offline_qr10
+  pair "offline QR-10 - offline MV" $EVAL/offline_qr10 $PREV9/offline_retry
   for s in s0 s1; do
-    [ -f $EVAL/epi_ens_${s}_lcb1/metrics.json ] && pair "epistemic adaptive $s, greedy by Q - std - by Q" $EVAL/epi_ens_${s}_lcb1 $PREV10/epi_ens_$s
+    pair "epistemic adaptive $s, greedy by Q - std - by Q" $EVAL/epi_ens_${s}_lcb1 $PREV10/epi_ens_$s
   done
   true
 } > $D/paired.md
@@ -60,7 +58,6 @@ $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 ONLINE=$(for r in sac_s2 sac_s3 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 tot_s0 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done; true)
 $PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
 $PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
-    $(for r in $(have epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
-source docs/results/keep.sh
+    $(for r in $(have $EVAL epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$(basename $r)=$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
 keep_metrics $D $EVAL
 keep_runs $D $RUNS $(for r in $ONLINE; do basename $r; done)

@@ -8,11 +8,10 @@
 #   bash docs/results/quantiles/collect.sh RUNS EVAL PREV11 PREV9
 set -e
 RUNS=$1; EVAL=$2; PREV11=$3; PREV9=$4; D=docs/results/quantiles; PY=.venv/bin/python
-have() { for r in "$@"; do [ -f $EVAL/$r/metrics.json ] && echo $r; done; true; }
+source docs/results/lib.sh
 {
   echo "# Paired differences (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair() { [ -f $2/metrics.json ] && [ -f $3/metrics.json ] && echo "- $1: $($PY docs/results/online96/paired.py $2 $3 | tr '\n' ' ')"; true; }
   pair "offline MV, 48x48 crops - 64x64 crops (shipped)" $EVAL/offline_mv_crop48 $PREV9/offline_retry
   pair "offline QR-10 - offline MV" $PREV11/eval/offline_qr10 $PREV9/offline_retry
   for k in 20 100; do pair "offline QR-$k - offline QR-10" $EVAL/offline_qr$k $PREV11/eval/offline_qr10; done
@@ -33,8 +32,7 @@ $PY docs/results/twin/make_report.py --runs "${ROWS[@]}" --out $D
 ONLINE=("$PREV11/qr_epi_s0" $(for k in 20 100; do [ -f $RUNS/qr${k}_epi_s0/online_summary.json ] && echo $RUNS/qr${k}_epi_s0; done; true))
 $PY docs/results/mixed96/runs_table.py "${ONLINE[@]}" > $D/runs.md
 $PY docs/results/online_frames/verdicts.py "offline QR-10=$PREV11/eval/offline_qr10" "QR-10 online=$PREV11/eval/qr_epi_s0" \
-    $(for r in $(have offline_qr20 qr20_epi_s0 offline_qr100 qr100_epi_s0); do echo "$r=$EVAL/$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
-source docs/results/keep.sh
+    $(for r in $(have $EVAL offline_qr20 qr20_epi_s0 offline_qr100 qr100_epi_s0); do echo "$(basename $r)=$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
 keep_metrics $D $EVAL offline_mv_crop48 offline_qr20 offline_qr100 qr20_epi_s0 qr100_epi_s0
 keep_metrics $D $PREV11/eval offline_qr10 qr_epi_s0
 keep_runs $D $RUNS qr20_epi_s0 qr100_epi_s0

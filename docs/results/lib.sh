@@ -1,9 +1,23 @@
-# Sourced by the reports' collect.sh: what a report keeps of the evaluations and online runs it cites.
+# Sourced by the reports' collect.sh: which evaluations exist, their paired differences, and what a report keeps of
+# the evaluations and online runs it cites. Run from the repository root.
+#   have BASE NAME...              BASE/NAME for each NAME with BASE/NAME/metrics.json
+#   pair LABEL A B                 "- LABEL: " and docs/results/online96/paired.py's line for A against B (evaluation
+#                                  folders, or comma lists of them); nothing when one of them has no metrics.json
 #   keep_metrics D BASE [NAME...]  BASE/NAME/metrics.json -> D/metrics/NAME/; without NAMEs, every NAME one or two
 #                                  folders deep under BASE that has one (pooled/sac, curve/epi_s0_000500, ...)
 #   keep_runs D BASE NAME...       BASE/NAME/online_summary.json -> D/runs/NAME/
 # A NAME without the file is skipped, and both always succeed, so a collect.sh under `set -e` goes on past a run
 # that is not there yet.
+have() {
+  local base=$1 name; shift
+  for name in "$@"; do [ -f "$base/$name/metrics.json" ] && echo "$base/$name"; done
+  true
+}
+pair() {
+  local folder
+  for folder in ${2//,/ } ${3//,/ }; do [ -f "$folder/metrics.json" ] || return 0; done
+  echo "- $1: $(.venv/bin/python docs/results/online96/paired.py "$2" "$3" | tr '\n' ' ')"
+}
 keep_metrics() {
   local d=$1 base=$2; shift 2
   [ $# -gt 0 ] || set -- $(cd "$base" && ls -d */ */*/ 2>/dev/null | sed 's#/$##')

@@ -20,6 +20,9 @@ Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train a
   dense/crop/agent[/blocks1]   one agent's dense step on the crops, N of them against dense/crop/ensemble
                                (dense/crop/blocks1: the same with a 1-block trunk);
   dense/crop<S>/blocks1        with --compare_crops S ...: dense/crop/blocks1 on S x S crops instead;
+  dense/qr<K>[/old]            with --compare_quantiles K ...: the QR critic with K quantiles on 48x48 crops, 1-block
+                               trunk; /old with the loss and actor pass before session 13 (`eager_quantile_huber`:
+                               every term a new tensor, and the actor's Q as the mean of all K outputs);
   .../local/ensemble           the N agents' learner steps as one vectorised step (at the full map), against
                                N one-agent steps; .../blocks1 the same with a 1-block trunk.
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
@@ -84,7 +87,23 @@ def transition_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str
     return batch
 
 
-def make_step(batch: dict, channels_last: bool = True, **config):
+def eager_quantile_huber(out: torch.Tensor, target: torch.Tensor, taus: torch.Tensor, kappa: float) -> torch.Tensor:
+    """The QR critic's loss before session 13, verbatim: the baseline of the dense/qr<K>/old cases."""
+    u = target.unsqueeze(2) - out  # (B, N, K, ...)
+    huber = torch.where(u.abs() <= kappa, 0.5 * u.square(), kappa * (u.abs() - 0.5 * kappa))
+    taus = taus.reshape(1, 1, -1, *([1] * (out.ndim - 3)))
+    return ((taus - (u.detach() < 0).float()).abs() * huber / kappa).mean(dim=2)
+
+
+def use_old_quantile_path(policy) -> None:
+    """Put the session-12 QR path back on `policy`: the eager loss, and the actor's Q from all K outputs."""
+    model = policy.model
+    policy._critic_pixel_loss = lambda out, target: eager_quantile_huber(out, target, policy.quantile_taus,
+                                                                         policy.config.huber_kappa)
+    model.critic_q = lambda features, action, detach_weights=False: model.critic(features, action, detach_weights).mean(dim=2)
+
+
+def make_step(batch: dict, channels_last: bool = True, old_quantile_path: bool = False, **config):
     """A closure running one training step on `batch` with a fresh policy of `config`."""
     from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
 
@@ -93,6 +112,8 @@ def make_step(batch: dict, channels_last: bool = True, **config):
     torch.manual_seed(0)
     policy = UncGraspPolicy(cfg).train()
     policy.model.actor_trunk.channels_last = policy.model.critic_trunk.channels_last = channels_last
+    if old_quantile_path:
+        use_old_quantile_path(policy)
     optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
 
     def step():
@@ -163,6 +184,8 @@ def main() -> None:
     ap.add_argument("--crop", type=int, nargs=2, default=[64, 64], help="the dense crop compared with the whole map (the default dense_crop)")
     ap.add_argument("--compare_crops", type=int, nargs="*", default=[], metavar="S",
                     help="square dense crops S x S to time against --crop, with the 1-block trunk (dense/crop<S>/blocks1)")
+    ap.add_argument("--compare_quantiles", type=int, nargs="*", default=[], metavar="K",
+                    help="QR critics with K quantiles to time, each against its old loss and actor pass (dense/qr<K>[/old])")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
@@ -188,6 +211,10 @@ def main() -> None:
     for size in args.compare_crops:
         cases[f"dense/crop{size}/blocks1"] = make_step(dense, channels_last=False, ensemble_size=N, dense_crop=[size, size],
                                                        trunk_blocks=1)
+    for k in args.compare_quantiles:
+        for old in (False, True):
+            cases[f"dense/qr{k}" + "/old" * old] = make_step(dense, channels_last=False, old_quantile_path=old, ensemble_size=N,
+                                                         dense_crop=[48, 48], trunk_blocks=1, critic="qr", num_quantiles=k)
     for (h, w) in ((h2, w2), (H, W)):
         t = transition_batch(B, h, w)
         learner = dict(ensemble_size=1, bootstrap="none")
@@ -249,6 +276,12 @@ def main() -> None:
     for size in args.compare_crops:
         result["ratios_cpu"][f"dense crop {size}x{size} / {args.crop[0]}x{args.crop[1]}, 1-block trunk"] = \
             ratio(f"dense/crop{size}/blocks1", "dense/crop/blocks1")
+    for k in args.compare_quantiles:
+        result["ratios_cpu"][f"dense qr{k} / its old loss and actor pass"] = ratio(f"dense/qr{k}", f"dense/qr{k}/old")
+        base = args.compare_quantiles[0]
+        if k != base:
+            result["ratios_cpu"][f"dense qr{k} / qr{base}"] = ratio(f"dense/qr{k}", f"dense/qr{base}")
+            result["ratios_cpu"][f"dense qr{k} / qr{base}, old path"] = ratio(f"dense/qr{k}/old", f"dense/qr{base}/old")
     result["ratios_cpu"] = {k: v for k, v in result["ratios_cpu"].items() if v is not None}
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     for name, t in result["cases"].items():

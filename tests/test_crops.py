@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 import torch.nn.functional as F
+from small_nets import STRIDE4_NET
 
 from lerobot_uncgrasp.constants import (
     ACTION,
@@ -21,10 +22,6 @@ from lerobot_uncgrasp.constants import (
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, augmentation
 from lerobot_uncgrasp.policy.nets import EnsembleTrunk, bilinear_at, crop_window, gather_pixels, receptive_crops
 from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
-
-# A small trunk (3 levels, stride 4) whose receptive field is smaller than the test map, so that
-# the crops are real crops, not the whole map.
-SMALL_NET = dict(trunk_channels=[4, 6, 8], trunk_blocks=1, head_hidden=8)
 
 
 def _transition_batch(B: int, H: int, W: int, pixels: torch.Tensor, N: int) -> dict:
@@ -59,7 +56,7 @@ def _loss_and_grads(policy: UncGraspPolicy, batch: dict, local: bool, seed: int 
 def test_local_step_has_the_full_maps_loss_and_gradients(critic, exploration, H, W, one_torch_thread):
     N, B = 2, 6
     cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=N, critic=critic, exploration=exploration,
-                         num_quantiles=4, device="cpu", **SMALL_NET)
+                         num_quantiles=4, device="cpu", **STRIDE4_NET)
     policy = UncGraspPolicy(cfg).train()
     # Corners, edges and the middle, plus one "no grasp" sample (pixel -1, -1).
     pixels = torch.tensor([[0, 0], [H - 1, W - 1], [H // 2, 1], [3, W // 2 + 3], [H // 2 + 1, W // 2 - 2], [-1, -1]])
@@ -80,7 +77,7 @@ def test_local_step_has_the_full_maps_loss_and_gradients(critic, exploration, H,
 
 
 def test_receptive_field_radius_bounds_what_an_output_cell_sees(one_torch_thread):
-    trunk = EnsembleTrunk(members=1, cin=2, channels=SMALL_NET["trunk_channels"], blocks=SMALL_NET["trunk_blocks"])
+    trunk = EnsembleTrunk(members=1, cin=2, channels=STRIDE4_NET["trunk_channels"], blocks=STRIDE4_NET["trunk_blocks"])
     radius, stride = trunk.receptive_field_radius(), trunk.stride
     assert stride == 4
     H = W = 2 * radius + 4 * stride
@@ -169,7 +166,7 @@ def test_color_jitter_of_a_window_with_the_images_mean_equals_the_jittered_image
 def test_dense_crop_network_input_is_exact_inside_the_window(one_torch_thread):
     H, W = 48, 64
     cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=2, augmentation=False, dense_crop=[24, 32],
-                         device="cpu", **SMALL_NET)
+                         device="cpu", **STRIDE4_NET)
     policy = UncGraspPolicy(cfg).train()
     batch = _dense_batch(4, H, W)
     torch.manual_seed(0)
@@ -185,7 +182,7 @@ def test_dense_crop_trains_and_a_map_not_larger_than_the_crop_is_used_whole(one_
     H, W = 24, 32
     batch = _dense_batch(4, H, W)
     for crop, expected in (([12, 16], (12, 16)), ([24, 64], None), (None, None)):
-        cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=2, dense_crop=crop, device="cpu", **SMALL_NET)
+        cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=2, dense_crop=crop, device="cpu", **STRIDE4_NET)
         policy = UncGraspPolicy(cfg).train()
         assert policy._dense_crop_size() == expected
         loss, logs = policy.forward(batch)
@@ -194,7 +191,7 @@ def test_dense_crop_trains_and_a_map_not_larger_than_the_crop_is_used_whole(one_
         assert torch.isfinite(loss) and "critic_dense_loss" in logs
         assert grads and all(torch.isfinite(g).all() for g in grads) and any(g.abs().sum() > 0 for g in grads)
     with pytest.raises(ValueError, match="dense_crop"):
-        UncGraspPolicy(UncGraspConfig(map_height=H, map_width=W, dense_crop=[0, 4], **SMALL_NET)).train().forward(batch)
+        UncGraspPolicy(UncGraspConfig(map_height=H, map_width=W, dense_crop=[0, 4], **STRIDE4_NET)).train().forward(batch)
 
 
 def test_the_outcome_disc_teaches_the_executed_cells_same_surface_neighbours(one_torch_thread):
@@ -203,7 +200,7 @@ def test_the_outcome_disc_teaches_the_executed_cells_same_surface_neighbours(one
     no part. Computed from one crop per transition."""
     H, W, N = 48, 64, 2
     cfg = UncGraspConfig(map_height=H, map_width=W, ensemble_size=N, device="cpu", bootstrap="none",
-                         outcome_disc_radius=0.013, **SMALL_NET)  # 2.08 cells of 6.25 mm: 13 cells
+                         outcome_disc_radius=0.013, **STRIDE4_NET)  # 2.08 cells of 6.25 mm: 13 cells
     policy = UncGraspPolicy(cfg).train()
     batch = _transition_batch(3, H, W, torch.tensor([[24, 32], [0, 0], [-1, -1]]), N)
     batch[OBS_HEIGHT] = torch.full((3, 1, H, W), 0.02)

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from small_nets import TWO_LEVEL_NET
 
 from lerobot_uncgrasp.cell.grasp import GraspCommand, check_grasp
 from lerobot_uncgrasp.cell.spec import load_cell
@@ -25,7 +26,7 @@ from lerobot_uncgrasp.policy.uncertainty import (
 )
 
 H, W = 24, 32
-SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
+SMALL = dict(map_height=H, map_width=W, device="cpu", **TWO_LEVEL_NET)
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

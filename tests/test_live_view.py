@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_nets import TWO_LEVEL_NET
 
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellSimConfig
@@ -19,7 +20,7 @@ from lerobot_uncgrasp.robot.record import RecordGraspsConfig, record_grasps
 from lerobot_uncgrasp.viz.live_view import LiveViewTarget, check_display_args, live_view_target, unused_path
 
 H, W = 24, 32
-SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
+SMALL = dict(map_height=H, map_width=W, device="cpu", **TWO_LEVEL_NET)
 MAPS = ["color", "height", "reward", "ucb", "uncertainty/epistemic", "uncertainty/aleatoric", "uncertainty/total"]
 
 

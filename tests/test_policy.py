@@ -6,6 +6,7 @@ import sys
 
 import pytest
 import torch
+from small_nets import THREE_LEVEL_NET
 
 from lerobot_uncgrasp.cell.spec import cell_dir
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
@@ -26,7 +27,7 @@ from lerobot_uncgrasp.policy.processor_uncgrasp import BOOTSTRAP_WEIGHTS
 from lerobot_uncgrasp.policy.uncertainty import mv_uncertainty, qr_uncertainty, ucb_bonus_map, ucb_delta
 
 H, W = 24, 32  # square cells on the default 0.40 x 0.30 m workspace
-SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
+SMALL = dict(map_height=H, map_width=W, device="cpu", **THREE_LEVEL_NET)
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

@@ -7,13 +7,13 @@ The loss's one-pass form and the actor's collapsed Q row are checked against the
 
 import pytest
 import torch
+from small_nets import STRIDE4_NET
 
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 from lerobot_uncgrasp.policy.losses import quantile_huber_loss
 from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy
 from lerobot_uncgrasp.policy.nets import EnsembleConvSAC
 
-SMALL_NET = dict(trunk_channels=[4, 6, 8], trunk_blocks=1, head_hidden=8)
 K, P = 10, 0.3  # heads, the success probability of the outcomes
 
 
@@ -21,7 +21,7 @@ def _fitted_heads(kappa: float) -> tuple[torch.Tensor, torch.Tensor]:
     """K free head values fitted by Adam to Bernoulli(P) outcomes with the policy's own critic loss, and the
     policy's quantile levels tau: both (K,)."""
     policy = UncGraspPolicy(UncGraspConfig(critic="qr", num_quantiles=K, huber_kappa=kappa, ensemble_size=1,
-                                           map_height=6, map_width=8, device="cpu", **SMALL_NET))
+                                           map_height=6, map_width=8, device="cpu", **STRIDE4_NET))
     g = torch.Generator().manual_seed(0)
     heads = torch.full((K,), 0.5, requires_grad=True)
     opt = torch.optim.Adam([heads], lr=0.01)

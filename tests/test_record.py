@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from small_nets import THREE_LEVEL_NET
 from test_robot_real import StandInPumpState, make_panda_py, make_pyrealsense2
 
 from lerobot_uncgrasp.cell.spec import load_cell
@@ -17,7 +18,7 @@ from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, FrankaSuction
 from lerobot_uncgrasp.robot.record import RecordGraspsConfig, operator_label, record_grasps
 
 H, W = 24, 32
-SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16, 16], trunk_blocks=1, head_hidden=16)
+SMALL = dict(map_height=H, map_width=W, device="cpu", **THREE_LEVEL_NET)
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file, save_file
+from small_nets import TWO_LEVEL_NET
 
 from lerobot_uncgrasp.cell.grasp import GraspCommand, GraspRefused, check_against_height_map, check_grasp
 from lerobot_uncgrasp.cell.spec import load_cell
@@ -18,7 +19,7 @@ from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
 from lerobot_uncgrasp.policy.nets import squash_tilt
 
 H, W = 24, 32
-SMALL = dict(map_height=H, map_width=W, device="cpu", trunk_channels=[8, 16], trunk_blocks=1, head_hidden=8)
+SMALL = dict(map_height=H, map_width=W, device="cpu", **TWO_LEVEL_NET)
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

@@ -37,7 +37,7 @@ keep_metrics $D $EVAL offline_mv_crop48 offline_qr20 offline_qr100 qr20_epi_s0 q
 keep_metrics $D $PREV11/eval offline_qr10 qr_epi_s0
 keep_runs $D $RUNS qr20_epi_s0 qr100_epi_s0
 keep_runs $D $PREV11 qr_epi_s0
-for r in mv_crop48 qr20; do  # lerobot-train's logged steps: the cost of one step
+for r in mv_crop48 qr20 qr100; do  # lerobot-train's logged steps: the cost of one step
   [ -f $RUNS/$r.log ] && grep -a -o "step:[0-9K]* .*step_s:[0-9.]*" $RUNS/$r.log > $D/train_$r.txt || true
 done
 true

@@ -314,34 +314,55 @@ class EnsembleConvSAC(nn.Module):
         """Critic outputs (B, N, O, H, W) for action maps (B, N, 2, H, W) (or (B, 1, 2, H, W),
         broadcast to every agent). `detach_weights` blocks gradients into the critic (actor loss)."""
         B, _, H, W = state_features.shape
-        N = self.ensemble_size
-        feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
-        h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
-        return _conv(self.critic_out, h, detach_weights).reshape(B, N, self.critic_outputs, H, W)
+        h = self._critic_hidden(state_features, action, detach_weights)
+        return _conv(self.critic_out, h, detach_weights).reshape(B, self.ensemble_size, self.critic_outputs, H, W)
 
     def critic_q(self, state_features: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
         """Q (B, N, H, W) of `critic`'s outputs, computed through the collapsed output row (`_q_row`)."""
         B, _, H, W = state_features.shape
-        N = self.ensemble_size
-        feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
-        h = F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
-        return ensemble_conv(h, *self._q_row(detach_weights)).reshape(B, N, H, W)
+        h = self._critic_hidden(state_features, action, detach_weights)
+        return ensemble_conv(h, *self._q_row(detach_weights)).reshape(B, self.ensemble_size, H, W)
 
-    def critic_q_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
-        """Q (B, N) of `critic_on_embedding`'s outputs, through the collapsed output row."""
-        B, N = emb.shape[0], self.ensemble_size
-        action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
-        feats = action_features(action, self.max_tilt)
-        h = F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
-                   inplace=True)
-        weight, bias = self._q_row(detach_weights)
-        return (torch.einsum("bei,eoi->beo", h, weight[..., 0, 0]) + bias)[..., 0]
+    def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
+                  detach_weights: bool = False) -> torch.Tensor:
+        """Critic outputs (B, N, O) at one pixel per sample, pixels (B, 2) long (row, col), for
+        actions (B, 2) (the same action for every agent) or (B, N, 2) (one per agent).
+        `detach_weights` blocks gradients into the critic (actor loss)."""
+        return self.critic_on_embedding(self._embedding_at(critic_emb, pixels), action, detach_weights)
 
     def critic_q_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
                     detach_weights: bool = False) -> torch.Tensor:
         """Q (B, N) of `critic_at`'s outputs, through the collapsed output row."""
-        emb = gather_pixels(critic_emb, pixels).reshape(critic_emb.shape[0], self.ensemble_size, self.embedding_channels)
-        return self.critic_q_on_embedding(emb, action, detach_weights)
+        return self.critic_q_on_embedding(self._embedding_at(critic_emb, pixels), action, detach_weights)
+
+    def critic_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """`critic_at` on embeddings already gathered at the pixels, (B, N, C) -> (B, N, O)."""
+        return self.critic_out.pointwise(self._critic_hidden_at(emb, action, detach_weights), detach_weights)
+
+    def critic_q_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """Q (B, N) of `critic_on_embedding`'s outputs, through the collapsed output row."""
+        weight, bias = self._q_row(detach_weights)
+        h = self._critic_hidden_at(emb, action, detach_weights)
+        return (torch.einsum("bei,eoi->beo", h, weight[..., 0, 0]) + bias)[..., 0]
+
+    def _critic_hidden(self, state_features: torch.Tensor, action: torch.Tensor, detach_weights: bool) -> torch.Tensor:
+        """The critic's hidden layer (B, N*hidden, H, W) on action maps (B, N or 1, 2, H, W)."""
+        B, _, H, W = state_features.shape
+        N = self.ensemble_size
+        feats = action_features(action.expand(B, N, 2, H, W), self.max_tilt).reshape(B, N * ACTION_FEATURES, H, W)
+        return F.relu(state_features + _conv(self.critic_action, feats, detach_weights), inplace=True)
+
+    def _critic_hidden_at(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool) -> torch.Tensor:
+        """The critic's hidden layer (B, N, hidden) on gathered embeddings (B, N, C), actions (B, 2) or (B, N, 2)."""
+        B, N = emb.shape[0], self.ensemble_size
+        action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
+        feats = action_features(action, self.max_tilt)
+        return F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
+                      inplace=True)
+
+    def _embedding_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
+        """The critic embedding (B, N*C, H, W) at one pixel per sample -> (B, N, C)."""
+        return gather_pixels(critic_emb, pixels).reshape(critic_emb.shape[0], self.ensemble_size, self.embedding_channels)
 
     def _q_row(self, detach_weights: bool) -> tuple[torch.Tensor, torch.Tensor]:
         """The output layer's Q row: weight (N, 1, hidden, 1, 1) and bias (N, 1)."""
@@ -351,24 +372,6 @@ class EnsembleConvSAC(nn.Module):
         if self.q_readout == "first":
             return weight[:, :1], bias[:, :1]
         return weight.mean(dim=1, keepdim=True), bias.mean(dim=1, keepdim=True)
-
-    def critic_at(self, critic_emb: torch.Tensor, pixels: torch.Tensor, action: torch.Tensor,
-                  detach_weights: bool = False) -> torch.Tensor:
-        """Critic outputs (B, N, O) at one pixel per sample, pixels (B, 2) long (row, col), for
-        actions (B, 2) (the same action for every agent) or (B, N, 2) (one per agent).
-        `detach_weights` blocks gradients into the critic (actor loss)."""
-        B = critic_emb.shape[0]
-        emb = gather_pixels(critic_emb, pixels).reshape(B, self.ensemble_size, self.embedding_channels)
-        return self.critic_on_embedding(emb, action, detach_weights)
-
-    def critic_on_embedding(self, emb: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
-        """`critic_at` on embeddings already gathered at the pixels, (B, N, C) -> (B, N, O)."""
-        B, N = emb.shape[0], self.ensemble_size
-        action = action[:, None, :].expand(B, N, 2) if action.ndim == 2 else action
-        feats = action_features(action, self.max_tilt)
-        h = F.relu(self.critic_state.pointwise(emb, detach_weights) + self.critic_action.pointwise(feats, detach_weights),
-                   inplace=True)
-        return self.critic_out.pointwise(h, detach_weights)
 
 
 def gather_pixels(maps: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:

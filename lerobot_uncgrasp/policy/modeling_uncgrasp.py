@@ -247,7 +247,7 @@ class UncGraspPolicy(PreTrainedPolicy):
 
     def _critic_q(self, out: Tensor) -> Tensor:
         """Q (B, N, ...) from raw critic outputs (B, N, O, ...): the mean head (mv) or the quantile mean (qr)."""
-        return out[:, :, 0] if self.config.critic == "mv" else out.mean(dim=2)
+        return self.model.q_of_outputs(out)
 
     def _variance(self, out: Tensor) -> Tensor:
         return F.softplus(out[:, :, 1]) + self.config.min_variance

@@ -364,6 +364,10 @@ class EnsembleConvSAC(nn.Module):
         """The critic embedding (B, N*C, H, W) at one pixel per sample -> (B, N, C)."""
         return gather_pixels(critic_emb, pixels).reshape(critic_emb.shape[0], self.ensemble_size, self.embedding_channels)
 
+    def q_of_outputs(self, out: torch.Tensor) -> torch.Tensor:
+        """Q (B, N, ...) of critic outputs (B, N, O, ...) by `q_readout`: what `_q_row` computes in one row."""
+        return out[:, :, 0] if self.q_readout == "first" else out.mean(dim=2)
+
     def _q_row(self, detach_weights: bool) -> tuple[torch.Tensor, torch.Tensor]:
         """The output layer's Q row: weight (N, 1, hidden, 1, 1) and bias (N, 1)."""
         weight, bias = self.critic_out.weight, self.critic_out.bias

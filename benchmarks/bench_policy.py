@@ -19,7 +19,7 @@ import torch
 from bench_train import OLD_TRUNK  # benchmarks/ is the script's folder, so on sys.path
 from tqdm import tqdm
 
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
+from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_Q
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
 
 
@@ -82,7 +82,6 @@ def main() -> None:
     train_batch = {k: v.to(device) for k, v in scene(args.batch_size, args.height, args.width).items()}
     train_batch[TARGET_Q] = torch.rand(args.batch_size, args.height, args.width, device=device)
     train_batch[TARGET_ACTION] = torch.zeros(args.batch_size, 2, args.height, args.width, device=device)
-    train_batch[TARGET_MASK] = torch.ones(args.batch_size, args.height, args.width, device=device)
 
     def decide(policy):
         return lambda: policy.select_action(preprocessor(dict(one)))

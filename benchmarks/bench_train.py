@@ -54,14 +54,12 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     REWARD,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 
 # The trunk and dense path before issue 12's trunk decision: the baseline of every "old" case.
 OLD_TRUNK = dict(trunk_channels=[16, 32, 48, 64], trunk_blocks=2, dense_crop=None)
 
-KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
 
 
 def dense_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -73,7 +71,6 @@ def dense_batch(batch_size: int, H: int, W: int, seed: int = 0) -> dict[str, tor
         OBS_MASK: mask,
         TARGET_Q: torch.rand(batch_size, H, W, generator=g),
         TARGET_ACTION: (torch.rand(batch_size, 2, H, W, generator=g) - 0.5) * 0.6,
-        TARGET_MASK: (torch.rand(batch_size, H, W, generator=g) > 0.5).float(),
     }
 
 

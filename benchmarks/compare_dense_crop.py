@@ -18,9 +18,7 @@ import time
 
 import torch
 
-from lerobot_uncgrasp.constants import OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q
-
-KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
+from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, PRETRAINING_FRAME_KEYS, TARGET_ACTION, TARGET_Q
 
 
 def load(root: str) -> dict[str, torch.Tensor]:
@@ -28,7 +26,7 @@ def load(root: str) -> dict[str, torch.Tensor]:
 
     ds = LeRobotDataset("local/compare", root=root)
     items = [ds[i] for i in range(len(ds))]
-    return {k: torch.stack([it[k] for it in items]) for k in KEYS}
+    return {k: torch.stack([it[k] for it in items]) for k in PRETRAINING_FRAME_KEYS}
 
 
 def train(frames, steps: int, batch_size: int, crop, ensemble_size: int, seed: int):
@@ -63,7 +61,7 @@ def score(policy, pre, frames) -> dict[str, float]:
         batch = pre({k: v[start:start + 8] for k, v in frames.items()})
         maps = policy.predict_maps(batch)
         mask = batch[OBS_MASK][:, 0] > 0.5
-        target_q, labelled = batch[TARGET_Q], (batch[TARGET_MASK] > 0.5) & mask
+        target_q, labelled = batch[TARGET_Q], mask
         flat = torch.where(mask, maps["q"], torch.full_like(maps["q"], -torch.inf)).flatten(1)
         picked.append(target_q.flatten(1).gather(1, flat.argmax(dim=1, keepdim=True))[:, 0])
         q_err.append((maps["q"] - target_q).abs()[labelled])

@@ -23,9 +23,14 @@ ACTION_NAMES = ("x", "y", "z", "alpha", "beta")
 ORIENTATION_DIM = 2  # channels of the action map: alpha, beta
 
 # Dense offline supervision (the paper's approximated ground truth).
+# The targets are defined wherever observation.valid_mask is 1 and they are finite: the labels cover
+# every valid cell, so a separate target mask would only be one more float plane for LeRobot to decode
+# per frame (datasets made before 2026-12-18 carry one as "target.mask"; it is ignored, and
+# `lerobot-edit-dataset --operation.type remove_feature` drops it).
 TARGET_Q = "target.q"  # (H, W) float32 in [0, 1]
 TARGET_ACTION = "target.action"  # (2, H, W) float32: alpha, beta [rad]
-TARGET_MASK = "target.mask"  # (H, W) float32, 1 where the targets are defined
+DENSE_TARGET_KEYS = (TARGET_Q, TARGET_ACTION)
+PRETRAINING_FRAME_KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, *DENSE_TARGET_KEYS)  # what a dense step reads
 
 # One grasp transition (a grasp is a one-step episode).
 GRASP_PIXEL = "grasp.pixel"  # (2,) int64: row, col of the executed pixel

@@ -11,7 +11,6 @@ from lerobot_uncgrasp.constants import (
     OBS_HEIGHT,
     OBS_MASK,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception import normals_from_height
@@ -42,16 +41,15 @@ def _batch_with_tilted_patch():
     """A patch on the +x side (right columns) whose normal tilts towards +x."""
     height = torch.zeros(1, 1, H, W)
     mask = torch.ones(1, 1, H, W)
-    target_mask = torch.zeros(1, H, W)
-    target_mask[0, 6:10, 12:15] = 1
+    patch = torch.zeros(1, H, W)
+    patch[0, 6:10, 12:15] = 1
     normal = torch.tensor([math.sin(0.4), 0.0, math.cos(0.4)])
     alpha, beta = angles_from_normals(normal)
     action = torch.zeros(1, 2, H, W)
-    action[0, 0][target_mask[0] > 0] = alpha
-    action[0, 1][target_mask[0] > 0] = beta
+    action[0, 0][patch[0] > 0] = alpha
+    action[0, 1][patch[0] > 0] = beta
     color = torch.rand(1, 3, H, W)
-    return {OBS_COLOR: color, OBS_HEIGHT: height, OBS_MASK: mask, TARGET_Q: target_mask.clone(),
-            TARGET_ACTION: action, TARGET_MASK: target_mask}
+    return {OBS_COLOR: color, OBS_HEIGHT: height, OBS_MASK: mask, TARGET_Q: patch, TARGET_ACTION: action}
 
 
 def test_quarter_turn_moves_plus_x_content_and_normals_to_plus_y(monkeypatch):
@@ -59,7 +57,7 @@ def test_quarter_turn_moves_plus_x_content_and_normals_to_plus_y(monkeypatch):
     out = _rotate_by(batch, math.pi / 2, monkeypatch)
     # The patch was in columns 12..14 (the +x side), rows 6..9 (centre); it must now sit in the top
     # rows (the +y side, row 0 is the +y edge), centred in columns.
-    rows, cols = torch.nonzero(out[TARGET_MASK][0] > 0, as_tuple=True)
+    rows, cols = torch.nonzero(out[TARGET_Q][0] > 0, as_tuple=True)
     assert len(rows) == 12
     assert rows.max() < 4 and cols.min() >= 6 and cols.max() <= 9
     # The normal tilted to +x; now it tilts to +y: the approach direction points to -y.
@@ -67,7 +65,7 @@ def test_quarter_turn_moves_plus_x_content_and_normals_to_plus_y(monkeypatch):
     normal = -approach_from_angles(alpha, beta)
     expected = torch.tensor([0.0, math.sin(0.4), math.cos(0.4)])
     assert torch.allclose(normal, expected.expand_as(normal), atol=1e-5)
-    assert torch.equal(out[TARGET_Q][0] > 0, out[TARGET_MASK][0] > 0)
+    assert torch.all(out[TARGET_ACTION][0, :, out[TARGET_Q][0] == 0] == 0)  # the angles moved with the patch
 
 
 def test_rotation_of_angles_matches_rotation_of_normals():
@@ -84,14 +82,14 @@ def test_rotation_of_angles_matches_rotation_of_normals():
 def test_flat_floor_stays_flat_and_outside_becomes_invalid():
     height = torch.full((4, 1, H, W), 0.05)
     mask = torch.ones(4, 1, H, W)
-    batch = {OBS_HEIGHT: height, OBS_MASK: mask, TARGET_MASK: torch.ones(4, H, W), TARGET_Q: torch.ones(4, H, W)}
+    batch = {OBS_HEIGHT: height, OBS_MASK: mask, TARGET_Q: torch.ones(4, H, W)}
     out = augment_dense_batch(batch, _config(rotation=math.pi, translation=3.0), torch.Generator().manual_seed(0))
     valid = out[OBS_MASK] > 0.5
     assert torch.allclose(out[OBS_HEIGHT][valid], torch.tensor(0.05), atol=1e-6)
     assert torch.all(out[OBS_HEIGHT][~valid] == 0)
     # Random rotations + translations bring cells from outside the grid in: they must be invalid.
     assert (~valid).any() and valid.any()
-    assert torch.all(out[TARGET_MASK][~valid[:, 0]] == 0) and torch.all(out[TARGET_Q][~valid[:, 0]] == 0)
+    assert torch.all(out[TARGET_Q][~valid[:, 0]] == 0)
     normals = normals_from_height(out[OBS_HEIGHT], out[OBS_MASK], cell_size=0.003125, smoothing=0)
     assert torch.allclose(normals[:, 2][valid[:, 0]], torch.tensor(1.0), atol=1e-6)
 
@@ -111,7 +109,7 @@ def test_identity_motion_keeps_every_map(monkeypatch):
     batch = _batch_with_tilted_patch()
     batch[OBS_HEIGHT] = torch.rand(1, 1, H, W)
     out = _rotate_by(batch, 0.0, monkeypatch)
-    for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_MASK):
+    for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q):
         assert torch.allclose(out[key], batch[key], atol=1e-6), key
     assert torch.allclose(out[TARGET_ACTION], batch[TARGET_ACTION], atol=1e-6)
 
@@ -144,7 +142,7 @@ def test_color_jitter_only_touches_color():
     out = augment_dense_batch(batch, _config(jitter=0.5), gen)
     assert not torch.allclose(out[OBS_COLOR], batch[OBS_COLOR])
     assert out[OBS_COLOR].min() >= 0 and out[OBS_COLOR].max() <= 1
-    for key in (OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_MASK, TARGET_ACTION):
+    for key in (OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION):
         assert torch.allclose(out[key], batch[key], atol=1e-6), key
 
 
@@ -176,8 +174,7 @@ def test_quarter_turns_move_heights_without_blending_them(crop):
     g = torch.Generator().manual_seed(0)
     height = torch.rand(1, 1, H, W, generator=g).expand(16, -1, -1, -1).contiguous() + 0.1
     batch = {OBS_COLOR: torch.rand(16, 3, H, W, generator=g), OBS_HEIGHT: height, OBS_MASK: torch.ones(16, 1, H, W),
-             TARGET_Q: torch.rand(16, H, W, generator=g), TARGET_ACTION: torch.zeros(16, 2, H, W),
-             TARGET_MASK: torch.ones(16, H, W)}
+             TARGET_Q: torch.rand(16, H, W, generator=g), TARGET_ACTION: torch.zeros(16, 2, H, W)}
 
     def farthest_from_an_input_height(quarter_turns: bool) -> float:
         config = SimpleNamespace(**vars(_config(math.pi, 4.0)), augment_quarter_turns=quarter_turns)

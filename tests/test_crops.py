@@ -16,7 +16,6 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     REWARD,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, augmentation
@@ -127,7 +126,6 @@ def _dense_batch(B: int, H: int, W: int) -> dict:
         OBS_MASK: mask,
         TARGET_Q: torch.rand(B, H, W, generator=g),
         TARGET_ACTION: (torch.rand(B, 2, H, W, generator=g) - 0.5) * 0.6,
-        TARGET_MASK: (torch.rand(B, H, W, generator=g) > 0.3).float(),
     }
 
 
@@ -145,7 +143,7 @@ def test_dense_crop_equals_the_augmented_full_map_cut_to_the_window(augment, mon
     full = augmentation.augment_dense_batch(batch, config) if augment else batch
     crop = augmentation.crop_dense_batch(batch, (h, w), m, config, augment=augment, generator=torch.Generator().manual_seed(0))
     origin = crop[augmentation.CROP_ORIGIN]
-    for key in (TARGET_Q, TARGET_MASK, TARGET_ACTION):
+    for key in (TARGET_Q, TARGET_ACTION):
         torch.testing.assert_close(crop[key], _window(full[key], origin, h, w), atol=1e-5, rtol=1e-5)
     for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK):
         assert crop[key].shape[-2:] == (h + 2 * m, w + 2 * m)

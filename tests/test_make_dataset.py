@@ -22,10 +22,10 @@ from lerobot_uncgrasp.constants import (
     OBS_COLOR,
     OBS_HEIGHT,
     OBS_MASK,
+    PRETRAINING_FRAME_KEYS,
     RAW_COLOR,
     RAW_DEPTH,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels
@@ -118,7 +118,8 @@ def test_dataset_holds_maps_frames_targets_and_calibration(tmp_path):
     item = ds[1]
     assert item[OBS_COLOR].shape == (3, 24, 32) and item[OBS_HEIGHT].shape == (1, 24, 32)
     assert item[OBS_MASK].shape == (1, 24, 32) and item[TARGET_ACTION].shape == (2, 24, 32)
-    assert item[TARGET_Q].shape == (24, 32) and item[TARGET_MASK].shape == (24, 32) and item[ACTION].shape == (5,)
+    assert item[TARGET_Q].shape == (24, 32) and item[ACTION].shape == (5,)
+    assert set(PRETRAINING_FRAME_KEYS) <= set(ds.features) and "target.mask" not in ds.features  # the valid mask is the labels' mask
     assert item[RAW_COLOR].shape == (3, 120, 160) and item[RAW_DEPTH].shape == (1, 120, 160)
     assert [int(ds[i][SCENE_INDEX]) for i in range(3)] == [0, 1, 2] and int(item[SCENE_NUM_OBJECTS]) in (2, 3, 4)
     assert float(item[TARGET_Q].max()) > 0.5  # box tops are flat

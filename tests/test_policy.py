@@ -1,6 +1,7 @@
 """The uncgrasp policy: config checks, maps, grasp selection, losses, processors, save/load, agent exchange."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -18,7 +19,6 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     REWARD,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgrasp_pre_post_processors
@@ -49,7 +49,6 @@ def dense_batch(B=2):
     batch = random_maps(B)
     batch[TARGET_Q] = torch.rand(B, H, W)
     batch[TARGET_ACTION] = (torch.rand(B, 2, H, W) - 0.5) * 0.4
-    batch[TARGET_MASK] = torch.ones(B, H, W)
     return batch
 
 
@@ -319,6 +318,27 @@ def test_forward_on_dense_targets_and_transitions(critic, exploration):
             assert p.grad is not None and torch.isfinite(p.grad).all(), name
     per_sample, _ = policy.forward(batch, reduction="none")
     assert per_sample.shape == (2,)
+
+
+def test_dense_targets_count_where_the_depth_is_valid_and_finite_and_an_old_target_mask_is_ignored():
+    """The labels cover every valid cell, so the dense losses read no target mask: a target under
+    invalid depth or a NaN target changes nothing, and the "target.mask" plane that datasets made
+    before 2026-12-18 carry is ignored."""
+    valid = torch.ones(2, H, W, dtype=torch.bool)
+    valid[:, :, :5] = False
+    batch = {**random_maps(B=2, valid=valid), TARGET_Q: torch.rand(2, H, W), TARGET_ACTION: torch.zeros(2, 2, H, W)}
+    policy = make_policy(dense_crop=None, augmentation=False).train()
+
+    def dense_loss(b):
+        torch.manual_seed(0)
+        return policy.forward(b)[1]["critic_dense_loss"]
+
+    under_invalid_depth = {**batch, TARGET_Q: torch.where(valid, batch[TARGET_Q], 5.0)}
+    assert dense_loss(under_invalid_depth) == pytest.approx(dense_loss(batch))
+    one_nan = {**batch, TARGET_Q: batch[TARGET_Q].clone()}
+    one_nan[TARGET_Q][:, 3, 10] = float("nan")
+    assert math.isfinite(dense_loss(one_nan)) and dense_loss(one_nan) != pytest.approx(dense_loss(batch))
+    assert dense_loss({**batch, "target.mask": torch.zeros(2, H, W)}) == dense_loss(batch)
 
 
 @pytest.mark.parametrize("beta", [0.0, 0.5, 1.0])

@@ -11,7 +11,6 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     REWARD,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
@@ -80,7 +79,7 @@ def test_dense_targets_teach_the_square_and_the_tilt(critic):
     def batch(n):
         obs, q, _ = bright_square_scenes(n, g)
         target_action = torch.tensor(TARGET_TILT).reshape(1, 2, 1, 1).expand(n, 2, H, W)
-        return {**obs, TARGET_Q: q, TARGET_ACTION: target_action.clone(), TARGET_MASK: torch.ones(n, H, W)}, q
+        return {**obs, TARGET_Q: q, TARGET_ACTION: target_action.clone()}, q
 
     (loss_before, contrast_before), (loss_after, contrast_after) = train(policy, batch, 60, "critic_dense_loss")
     assert loss_after < loss_before

@@ -19,7 +19,6 @@ from lerobot_uncgrasp.constants import (
     OBS_MASK,
     RAW_COLOR,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 
@@ -39,7 +38,6 @@ def write_tiny_dataset(root: Path) -> None:
         RAW_COLOR: {"dtype": "image", "shape": (12, 16, 3), "names": ["height", "width", "channels"]},
         TARGET_Q: {"dtype": "float32", "shape": (H, W), "names": None},
         TARGET_ACTION: {"dtype": "float32", "shape": (2, H, W), "names": None},
-        TARGET_MASK: {"dtype": "float32", "shape": (H, W), "names": None},
         ACTION: {"dtype": "float32", "shape": (5,), "names": list(ACTION_NAMES)},
     }
     ds = LeRobotDataset.create(REPO_ID, fps=1, features=features, root=root, use_videos=False)
@@ -58,7 +56,6 @@ def write_tiny_dataset(root: Path) -> None:
                 RAW_COLOR: rng.integers(0, 255, (12, 16, 3), dtype=np.uint8),
                 TARGET_Q: q,
                 TARGET_ACTION: np.zeros((2, H, W), np.float32),
-                TARGET_MASK: np.ones((H, W), np.float32),
                 ACTION: np.zeros(5, np.float32),
                 "task": "grasp",
             })

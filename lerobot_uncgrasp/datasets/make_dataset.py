@@ -31,7 +31,6 @@ from lerobot_uncgrasp.constants import (
     RAW_DEPTH,
     SCENE_SEED,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
     VIDEO_BACKEND,
 )
@@ -152,7 +151,6 @@ def pretrain_features(grid_shape: tuple[int, int], camera_shape: tuple[int, int]
         OBS_MASK: {"dtype": "float32", "shape": (1, H, W), "names": chw},
         TARGET_Q: {"dtype": "float32", "shape": (H, W), "names": ["height", "width"]},
         TARGET_ACTION: {"dtype": "float32", "shape": (2, H, W), "names": chw},
-        TARGET_MASK: {"dtype": "float32", "shape": (H, W), "names": ["height", "width"]},
         ACTION: {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
         SCENE_INDEX: {"dtype": "int64", **one},
         SCENE_SEED: {"dtype": "int64", **one},
@@ -196,7 +194,6 @@ def scene_frame(
         OBS_MASK: maps.mask[None].astype(np.float32),
         TARGET_Q: labels.q,
         TARGET_ACTION: labels.action,
-        TARGET_MASK: labels.mask,
         ACTION: action,
         SCENE_INDEX: np.array([index], dtype=np.int64),
         SCENE_SEED: np.array([seed], dtype=np.int64),

@@ -272,15 +272,14 @@ def load_offline_frames(repo_id: str, root: str | None) -> dict[str, torch.Tenso
     once: a learner samples them thousands of times (300 scenes at 48 x 64 are about 30 MB)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, TARGET_ACTION, TARGET_MASK, TARGET_Q, VIDEO_BACKEND
+    from lerobot_uncgrasp.constants import PRETRAINING_FRAME_KEYS, VIDEO_BACKEND
 
     dataset = LeRobotDataset(repo_id, root=root, video_backend=VIDEO_BACKEND)
-    keys = (OBS_COLOR, OBS_HEIGHT, OBS_MASK, TARGET_Q, TARGET_ACTION, TARGET_MASK)
-    missing = [k for k in keys if k not in dataset.features]
+    missing = [k for k in PRETRAINING_FRAME_KEYS if k not in dataset.features]
     if missing:
         raise ValueError(f"{root or repo_id} is not an uncgrasp pretraining dataset: it lacks {missing}")
     frames = [dataset[i] for i in range(len(dataset))]
-    return {k: torch.stack([f[k] for f in frames]) for k in keys}
+    return {k: torch.stack([f[k] for f in frames]) for k in PRETRAINING_FRAME_KEYS}
 
 
 def make_learner_actor(num_gpus: float = 0.0, num_cpus: float = 0.5, name: str | None = None,

@@ -24,7 +24,6 @@ from lerobot_uncgrasp.constants import (
     OBS_HEIGHT,
     OBS_MASK,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 
@@ -155,8 +154,8 @@ def augment_dense_batch(
 
     Transformed when present: OBS_COLOR (B, 3, H, W) bilinear; OBS_HEIGHT (B, 1, H, W) bilinear over
     valid cells only (invalid zeros never leak into heights); OBS_MASK (B, 1, H, W), TARGET_Q (B, H, W),
-    TARGET_ACTION (B, 2, H, W) and TARGET_MASK (B, H, W) nearest. Cells brought in from outside the
-    grid are invalid (mask 0, target mask 0, Q 0). TARGET_ACTION's (alpha, beta) are turned by the
+    TARGET_ACTION (B, 2, H, W) nearest. Cells brought in from outside the grid are invalid (mask 0,
+    Q 0). TARGET_ACTION's (alpha, beta) are turned by the
     same angle. GRASP_PIXEL (B, 2) moves with the scene; a sample whose pixel would leave the grid
     keeps its original geometry. With GRASP_PIXEL, ACTION (B, 5)'s executed (alpha, beta) turn with
     the scene too (a grasp transition, augmented as the paper does online); its x, y, z stay as
@@ -174,7 +173,7 @@ def augment_dense_batch(
     B, _, H, W = height_map.shape
     expected = {
         OBS_COLOR: (B, 3, H, W), OBS_MASK: (B, 1, H, W), TARGET_Q: (B, H, W),
-        TARGET_ACTION: (B, 2, H, W), TARGET_MASK: (B, H, W), GRASP_PIXEL: (B, 2), ACTION: (B, 5),
+        TARGET_ACTION: (B, 2, H, W), GRASP_PIXEL: (B, 2), ACTION: (B, 5),
     }
     for key, shape in expected.items():
         if key in batch and tuple(batch[key].shape) != shape:
@@ -207,8 +206,6 @@ def augment_dense_batch(
         out[OBS_COLOR] = color.to(batch[OBS_COLOR].dtype)
     if TARGET_Q in batch:
         out[TARGET_Q] = _warp(batch[TARGET_Q][:, None].float(), grid, "nearest")[:, 0].to(batch[TARGET_Q].dtype)
-    if TARGET_MASK in batch:
-        out[TARGET_MASK] = _warp(batch[TARGET_MASK][:, None].float(), grid, "nearest")[:, 0].to(batch[TARGET_MASK].dtype)
     if TARGET_ACTION in batch:
         angles = _warp(batch[TARGET_ACTION].float(), grid, "nearest")
         alpha, beta = rotate_tilt_angles(angles[:, 0], angles[:, 1], theta)
@@ -226,8 +223,8 @@ def crop_dense_batch(
 
     The inputs (OBS_COLOR, OBS_HEIGHT, OBS_MASK; sanitised, (B, C, H, W)) come back `margin` cells
     larger on every side (cells beyond the map invalid, as a map border is), so that the normals
-    computed from them are exact inside the window; the targets (TARGET_Q, TARGET_ACTION,
-    TARGET_MASK) come back at the window's size, and CROP_ORIGIN gives where each window lies. Contrast jitter keeps the whole image's mean gray
+    computed from them are exact inside the window; the targets (TARGET_Q, TARGET_ACTION) come back
+    at the window's size, and CROP_ORIGIN gives where each window lies. Contrast jitter keeps the whole image's mean gray
     (estimated on every fourth row and column of the augmented map), not the window's."""
     height_map = batch[OBS_HEIGHT]
     B, _, H, W = height_map.shape
@@ -258,7 +255,6 @@ def crop_dense_batch(
         out[OBS_COLOR] = color_jitter(color, _param(config, "augment_color_jitter", DEFAULT_COLOR_JITTER), generator,
                                       image_gray_mean)
         out[TARGET_Q] = _warp(batch[TARGET_Q][:, None].float(), inner, "nearest")[:, 0]
-        out[TARGET_MASK] = _warp(batch[TARGET_MASK][:, None].float(), inner, "nearest")[:, 0]
         angles = _warp(batch[TARGET_ACTION].float(), inner, "nearest")
         alpha, beta = rotate_tilt_angles(angles[:, 0], angles[:, 1], theta)
         out[TARGET_ACTION] = torch.stack([alpha, beta], dim=1)
@@ -274,6 +270,5 @@ def crop_dense_batch(
     for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK):
         out[key] = window(batch[key].float(), m)
     out[TARGET_Q] = window(batch[TARGET_Q][:, None].float(), 0)[:, 0]
-    out[TARGET_MASK] = window(batch[TARGET_MASK][:, None].float(), 0)[:, 0]
     out[TARGET_ACTION] = window(batch[TARGET_ACTION].float(), 0)
     return out

@@ -22,13 +22,13 @@ from torch import Tensor, nn
 
 from lerobot_uncgrasp.constants import (
     ACTION,
+    DENSE_TARGET_KEYS,
     GRASP_PIXEL,
     OBS_COLOR,
     OBS_HEIGHT,
     OBS_MASK,
     REWARD,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception import normals_from_height
@@ -54,7 +54,6 @@ from lerobot_uncgrasp.policy.uncertainty import (
     uncertainty_map,
 )
 
-DENSE_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK)
 logger = logging.getLogger(__name__)
 
 
@@ -409,15 +408,15 @@ class UncGraspPolicy(PreTrainedPolicy):
     # ---------------------------------------------------------------- training
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
-        """Loss on dense offline targets (target.q / target.action / target.mask) and/or grasp
+        """Loss on dense offline targets (target.q / target.action) and/or grasp
         transitions (grasp.pixel, action, next.reward: the critic loss at the executed pixel only).
 
         Returns (loss, logs); `reduction="none"` gives the per-sample loss (B,)."""
-        has_dense = all(k in batch for k in DENSE_KEYS)
+        has_dense = all(k in batch for k in DENSE_TARGET_KEYS)
         has_transitions = GRASP_PIXEL in batch
         if not (has_dense or has_transitions):
             raise ValueError(
-                f"uncgrasp's forward needs dense targets {list(DENSE_KEYS)} or grasp transitions "
+                f"uncgrasp's forward needs dense targets {list(DENSE_TARGET_KEYS)} or grasp transitions "
                 f"({GRASP_PIXEL!r}, {ACTION!r}, {REWARD!r}); got keys {sorted(batch)}"
             )
         crop = self._dense_crop_size() if has_dense and not has_transitions and self.training else None
@@ -569,12 +568,12 @@ class UncGraspPolicy(PreTrainedPolicy):
         obs = self._checked_maps(batch)
         m = normals_radius(self.config.normals_smoothing)
         device = obs[OBS_HEIGHT].device
-        cropped = crop_dense_batch({**{k: batch[k].to(device) for k in DENSE_KEYS}, **obs}, crop, m, self.config,
+        cropped = crop_dense_batch({**{k: batch[k].to(device) for k in DENSE_TARGET_KEYS}, **obs}, crop, m, self.config,
                                    augment=self.config.augmentation)
         x = self._network_input(cropped[OBS_COLOR], cropped[OBS_HEIGHT], cropped[OBS_MASK])
         h, w = crop
         obs = {k: cropped[k][..., m:m + h, m:m + w] for k in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)}
-        return obs, x[..., m:m + h, m:m + w], {**batch, **{k: cropped[k] for k in DENSE_KEYS}}
+        return obs, x[..., m:m + h, m:m + w], {**batch, **{k: cropped[k] for k in DENSE_TARGET_KEYS}}
 
     def _dense_targets(self, batch, obs) -> tuple[Tensor, Tensor, Tensor]:
         H, W = obs[OBS_MASK].shape[-2:]  # the map's size, or a training crop's
@@ -583,9 +582,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         target_action = batch[TARGET_ACTION].float().to(device)
         if target_action.ndim != 4 or tuple(target_action.shape[1:]) != (2, H, W):
             raise ValueError(f"{TARGET_ACTION} must be (B, 2, {H}, {W}), got {tuple(target_action.shape)}")
-        target_mask = _as_maps(batch[TARGET_MASK], (H, W), TARGET_MASK).to(device)
         finite = torch.isfinite(target_q) & torch.isfinite(target_action).all(dim=1)
-        target_mask = (target_mask > 0.5) & finite & (obs[OBS_MASK][:, 0] > 0.5)
+        target_mask = finite & (obs[OBS_MASK][:, 0] > 0.5)
         return (
             torch.where(finite, target_q, 0.0),
             torch.where(finite.unsqueeze(1), target_action, 0.0),

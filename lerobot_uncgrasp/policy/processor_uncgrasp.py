@@ -42,7 +42,6 @@ from lerobot_uncgrasp.constants import (
     OBS_HEIGHT,
     OBS_MASK,
     TARGET_ACTION,
-    TARGET_MASK,
     TARGET_Q,
 )
 from lerobot_uncgrasp.perception.topdown import color_to_unit
@@ -51,7 +50,7 @@ from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 BOOTSTRAP_WEIGHTS = "bootstrap.weights"  # optional (B, N) per-agent sample weights
 # A valid height farther than this from the bin floor is a unit or calibration error, not a scene.
 MAX_ABS_HEIGHT_M = 2.0
-SUPERVISION_KEYS = (TARGET_Q, TARGET_ACTION, TARGET_MASK, GRASP_PIXEL, GRASP_Q, GRASP_UNCERTAINTY, BOOTSTRAP_WEIGHTS)
+SUPERVISION_KEYS = (TARGET_Q, TARGET_ACTION, GRASP_PIXEL, GRASP_Q, GRASP_UNCERTAINTY, BOOTSTRAP_WEIGHTS)
 
 
 def batch_to_uncgrasp_transition(batch: dict[str, Any]) -> EnvTransition:

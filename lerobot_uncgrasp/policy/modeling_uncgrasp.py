@@ -453,14 +453,14 @@ class UncGraspPolicy(PreTrainedPolicy):
         logs: dict[str, float] = {}
 
         if has_dense:
-            target_q, target_action, target_mask = self._dense_targets(batch, obs)
+            target_q, target_action, labelled = self._dense_targets(batch, obs)
             out = self.model.critic(state_features, target_action.unsqueeze(1))
             pixel_loss = self._critic_pixel_loss(out, target_q.unsqueeze(1))  # (B, N, H, W)
-            critic_dense = _masked_mean(pixel_loss, target_mask.unsqueeze(1))
+            critic_dense = _masked_mean(pixel_loss, labelled.unsqueeze(1))
             per_agent = per_agent + critic_dense
             logs["critic_dense_loss"] = critic_dense.mean().item()
             with torch.no_grad():
-                logs["q_error_dense"] = _masked_mean((self._critic_q(out) - target_q.unsqueeze(1)).abs(), target_mask.unsqueeze(1)).mean().item()
+                logs["q_error_dense"] = _masked_mean((self._critic_q(out) - target_q.unsqueeze(1)).abs(), labelled.unsqueeze(1)).mean().item()
 
         if has_transitions:
             if not local:
@@ -523,7 +523,7 @@ class UncGraspPolicy(PreTrainedPolicy):
                 temp_loss = reduce(-log_temperature * (log_pi.detach() + target_entropy))
                 per_agent = per_agent + temp_loss
         if has_dense and c.bc_weight > 0:
-            bc = _masked_mean((squash_tilt(mean, c.max_tilt) - target_action.unsqueeze(1)).square().sum(dim=2), target_mask.unsqueeze(1))
+            bc = _masked_mean((squash_tilt(mean, c.max_tilt) - target_action.unsqueeze(1)).square().sum(dim=2), labelled.unsqueeze(1))
             per_agent = per_agent + c.bc_weight * bc
             logs["bc_loss"] = bc.mean().item()
 
@@ -583,11 +583,11 @@ class UncGraspPolicy(PreTrainedPolicy):
         if target_action.ndim != 4 or tuple(target_action.shape[1:]) != (2, H, W):
             raise ValueError(f"{TARGET_ACTION} must be (B, 2, {H}, {W}), got {tuple(target_action.shape)}")
         finite = torch.isfinite(target_q) & torch.isfinite(target_action).all(dim=1)
-        target_mask = finite & (obs[OBS_MASK][:, 0] > 0.5)
+        labelled = finite & (obs[OBS_MASK][:, 0] > 0.5)
         return (
             torch.where(finite, target_q, 0.0),
             torch.where(finite.unsqueeze(1), target_action, 0.0),
-            target_mask.float(),
+            labelled.float(),
         )
 
     def _transitions(self, batch, B: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:

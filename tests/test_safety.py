@@ -133,6 +133,25 @@ def test_min_grasp_q_declines_a_grasp_the_critic_rates_below_it():
         make_policy(min_grasp_q=1.0)
 
 
+def test_min_grasp_q_judges_the_maps_best_q_so_an_explorers_low_rated_pick_still_goes():
+    batch = maps_batch()
+    policy = make_policy(ucb_ratio=1e4)  # the bonus decides the explorer's pick
+    with torch.no_grad():
+        policy.model.critic_out.bias[:, 0] += 0.5  # Q (MV's first output) inside (0, 1), where thresholds live
+    policy.select_action(batch)
+    best = float(policy.last_selection["q"][0])
+    policy.select_action(batch, explore=True)
+    explored = float(policy.last_selection["q"][0])
+    assert 0 < explored < best < 1
+    for threshold, grasps in (((explored + best) / 2, True), (best + 1e-3, False)):
+        gated = make_policy(ucb_ratio=1e4, min_grasp_q=threshold)
+        gated.load_state_dict(policy.state_dict())
+        for explore in (False, True):
+            gated.reset()
+            gated.select_action(batch, explore=explore)
+            assert bool(gated.last_selection["no_grasp"][0]) is not grasps, (threshold, explore)
+
+
 def test_without_retry_memory_the_same_heights_draw_the_same_grasp():
     policy = make_policy(retry_exclusion_radius=0.0)
     batch = maps_batch()

@@ -81,9 +81,11 @@ class UncGraspConfig(PreTrainedConfig):
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
     # > 0: no grasp when the best candidate's Q is below this (the bin looks empty or ungraspable to the
-    # critic), as the heuristic labels stop where they rate nothing above 0. 0: always grasp the argmax.
-    # It trades clearing for success: 0.2 took the offline 96x128 policy from 43.4 to 59.0 % success and from
-    # 63.8 to 59.1 % clearing (docs/results/offline_labels/report.md), a knob for a cell that asks for help.
+    # critic), as the heuristic labels stop where they rate nothing above 0. 0: always grasp the argmax (the
+    # paper's policy, which grasps until the attempt limit). 0.1, chosen on validation scenes, lifts every
+    # epistemic-adaptive run by 2-11 points of success at 0-3 points of clearing on the held-out hard bins, and
+    # the offline policy from 43.4 to 48.8 % at the same clearing; 0.2 trades clearing for success
+    # (docs/results/stop_rule/report.md).
     min_grasp_q: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)

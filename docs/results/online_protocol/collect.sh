@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The figures of docs/results/online_protocol/report.md.
 #   RUNS   this report's online runs (sac_s2, sac_s3, epi_fixed_s*, ale_s*, tot_s*, qr_epi_s0)
-#   EVAL   their evaluations (docs/results/twin/run_scenes.py outputs, retry memory on), and offline_qr10,
+#   EVAL   their evaluations (docs/results/twin/run_scenes.py outputs, retry memory on; sac_s2_retry and sac_s3_retry
+#          turn it back on for the two sac runs that learned without it), and offline_qr10,
 #          epi_ens_s{0,1}_lcb1, curve_*
 #   PREV9  docs/results/offline_labels' evaluations (offline_retry, epi_frames_s{0,1,2}_retry, sac_frames_s{0,1}_retry,
 #          labels_v, labels_norep, oracle, random)
@@ -12,7 +13,7 @@ RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/
 source docs/results/lib.sh
 join() { local IFS=,; echo "$*"; }
 EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(have $EVAL sac_s2 sac_s3))
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(have $EVAL sac_s2_retry sac_s3_retry))
 FIXED=($(have $EVAL epi_fixed_s0 epi_fixed_s1 epi_fixed_s2))
 ALE=($(have $EVAL ale_s0 ale_s1)); TOT=($(have $EVAL tot_s0 tot_s1))
 mkdir -p $EVAL/pooled
@@ -71,6 +72,6 @@ $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 ONLINE=$(for r in sac_s2 sac_s3 epi_fixed_s0 epi_fixed_s1 epi_fixed_s2 ale_s0 ale_s1 tot_s0 tot_s1 qr_epi_s0; do [ -f $RUNS/$r/online_summary.json ] && echo $RUNS/$r; done; true)
 $PY docs/results/mixed96/runs_table.py $ONLINE > $D/runs.md
 $PY docs/results/online_frames/verdicts.py offline=$PREV9/offline_retry "epistemic adaptive s0=$PREV10/epi_ens_s0" \
-    $(for r in $(have $EVAL epi_fixed_s0 ale_s0 tot_s0 sac_s2 qr_epi_s0); do echo "$(basename $r)=$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
+    $(for r in $(have $EVAL epi_fixed_s0 ale_s0 tot_s0 sac_s2_retry qr_epi_s0); do echo "$(basename $r)=$r"; done) labels=$PREV9/labels_v > $D/verdicts.md
 keep_metrics $D $EVAL
 keep_runs $D $RUNS $(for r in $ONLINE; do basename $r; done)

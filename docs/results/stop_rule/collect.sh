@@ -6,7 +6,7 @@
 #   VAL     the offline policy on the 20 validation scenes 920001-920020: offline_minq_{0,0.05,0.1,0.15}
 #   PREV9   docs/results/offline_labels' evaluations (offline_retry, epi_frames_s*_retry, sac_frames_s*_retry, labels_v,
 #           labels_norep, oracle, random)
-#   PREV10  docs/results/online_learning's (epi_ens_s0, epi_ens_s1); PREV11 docs/results/online_protocol's (sac_s2, sac_s3)
+#   PREV10  docs/results/online_learning's (epi_ens_s0, epi_ens_s1); PREV11 docs/results/online_protocol's (sac_s2_retry, sac_s3_retry)
 #   TAU     the stop threshold chosen on VAL
 #   bash docs/results/stop_rule/collect.sh EVAL VAL PREV9 PREV10 PREV11 TAU
 set -e
@@ -15,7 +15,7 @@ source docs/results/lib.sh
 join() { local IFS=,; echo "$*"; }
 EPI=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
 EPI_STOP=($(have $EVAL epi_frames_s0_minq epi_frames_s1_minq epi_frames_s2_minq epi_ens_s0_minq epi_ens_s1_minq))
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $PREV11/sac_s2 $PREV11/sac_s3)
+SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $PREV11/sac_s2_retry $PREV11/sac_s3_retry)
 SAC_STOP=($(have $EVAL sac_frames_s0_minq sac_frames_s1_minq sac_s2_minq sac_s3_minq))
 mkdir -p $EVAL/pooled
 $PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI[@]}"

@@ -174,6 +174,19 @@ def pessimistic(policy, k: float) -> None:
     policy._predict = lower_bound
 
 
+def refuse_a_learning_time_retry_setting(config, overrides: dict, method: str) -> None:
+    """A run that learned with `--policy_override retry_exclusion_radius=0.0` keeps 0 in its checkpoint, and
+    evaluating it as saved silently drops the retry memory every other evaluation has (sac s2 and s3 of
+    docs/results/online_protocol, sessions 11-13). Say which memory the evaluation should use."""
+    from lerobot_uncgrasp.policy import UncGraspConfig
+
+    default = UncGraspConfig.__dataclass_fields__["retry_exclusion_radius"].default
+    if config.retry_exclusion_radius != default and "retry_exclusion_radius" not in overrides:
+        raise SystemExit(f"{method} keeps retry_exclusion_radius = {config.retry_exclusion_radius:g} from its training, "
+                         f"the default is {default:g}: pass --policy_overrides '{{\"retry_exclusion_radius\": {default:g}}}' "
+                         "to evaluate it as the others are, or the saved value to keep it")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("method", help="oracle | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
@@ -210,7 +223,9 @@ def main():
         else:
             grasper = make_grasper(args.method, "cpu", 0)
         if hasattr(grasper, "policy"):
-            for name, value in json.loads(args.policy_overrides).items():
+            overrides = json.loads(args.policy_overrides)
+            refuse_a_learning_time_retry_setting(grasper.policy.config, overrides, args.method)
+            for name, value in overrides.items():
                 setattr(grasper.policy.config, name, value)
             if args.lcb:
                 pessimistic(grasper.policy, args.lcb)

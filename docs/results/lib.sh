@@ -6,6 +6,9 @@
 #   keep_metrics D BASE [NAME...]  BASE/NAME/metrics.json -> D/metrics/NAME/; without NAMEs, every NAME one or two
 #                                  folders deep under BASE that has one (pooled/sac, curve/epi_s0_000500, ...)
 #   keep_runs D BASE NAME...       BASE/NAME/online_summary.json -> D/runs/NAME/
+#   epi_adaptive_runs PREV9 PREV10 the protocol's five epistemic-adaptive evaluations (docs/results/offline_labels'
+#                                  three per-agent runs, docs/results/online_learning's two ensemble-learner runs)
+#   sac_runs PREV9 EVAL            its four sac evaluations (session 9's two, and sac_s2_retry, sac_s3_retry in EVAL)
 # A NAME without the file is skipped, and both always succeed, so a collect.sh under `set -e` goes on past a run
 # that is not there yet.
 have() {
@@ -22,6 +25,12 @@ keep_metrics() {
   local d=$1 base=$2; shift 2
   [ $# -gt 0 ] || set -- $(cd "$base" && ls -d */ */*/ 2>/dev/null | sed 's#/$##')
   _keep "$d/metrics" metrics.json "$base" "$@"
+}
+epi_adaptive_runs() {
+  echo $1/epi_frames_s0_retry $1/epi_frames_s1_retry $1/epi_frames_s2_retry $2/epi_ens_s0 $2/epi_ens_s1
+}
+sac_runs() {
+  echo $1/sac_frames_s0_retry $1/sac_frames_s1_retry $(have $2 sac_s2_retry sac_s3_retry)
 }
 keep_runs() { _keep "$1/runs" online_summary.json "${@:2}"; }
 _keep() {

@@ -319,11 +319,13 @@ class UncGraspPolicy(PreTrainedPolicy):
         batch_index = torch.arange(B, device=score.device)
         chosen_ok = candidates[batch_index, rows, cols]
         no_grasp = no_grasp | ~chosen_ok  # belt and braces: the chosen pixel itself must be a candidate
-        # "Nothing looks graspable" is the best Q on the map, not the chosen pixel's: an explorer's pick may
-        # rate low on purpose.
-        best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
-        too_low = ~no_grasp & (best_q < self.config.min_grasp_q) & (self.config.min_grasp_q > 0)
-        no_grasp = no_grasp | too_low
+        too_low = torch.zeros_like(no_grasp)
+        if self.config.min_grasp_q > 0:
+            # "Nothing looks graspable" is the best Q on the map, not the chosen pixel's: an explorer's pick may
+            # rate low on purpose.
+            best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
+            too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
+            no_grasp = no_grasp | too_low
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
         alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)

@@ -12,8 +12,8 @@ set -e
 RUNS=$1; EVAL=$2; PREV9=$3; PREV10=$4; D=docs/results/online_protocol; PY=.venv/bin/python
 source docs/results/lib.sh
 join() { local IFS=,; echo "$*"; }
-EPI_ADAPTIVE=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $(have $EVAL sac_s2_retry sac_s3_retry))
+EPI_ADAPTIVE=($(epi_adaptive_runs $PREV9 $PREV10))
+SAC=($(sac_runs $PREV9 $EVAL))
 FIXED=($(have $EVAL epi_fixed_s0 epi_fixed_s1 epi_fixed_s2))
 ALE=($(have $EVAL ale_s0 ale_s1)); TOT=($(have $EVAL tot_s0 tot_s1))
 mkdir -p $EVAL/pooled

@@ -13,9 +13,9 @@ set -e
 EVAL=$1; VAL=$2; PREV9=$3; PREV10=$4; PREV11=$5; TAU=$6; D=docs/results/stop_rule; PY=.venv/bin/python
 source docs/results/lib.sh
 join() { local IFS=,; echo "$*"; }
-EPI=($PREV9/epi_frames_s0_retry $PREV9/epi_frames_s1_retry $PREV9/epi_frames_s2_retry $PREV10/epi_ens_s0 $PREV10/epi_ens_s1)
+EPI=($(epi_adaptive_runs $PREV9 $PREV10))
 EPI_STOP=($(have $EVAL epi_frames_s0_minq epi_frames_s1_minq epi_frames_s2_minq epi_ens_s0_minq epi_ens_s1_minq))
-SAC=($PREV9/sac_frames_s0_retry $PREV9/sac_frames_s1_retry $PREV11/sac_s2_retry $PREV11/sac_s3_retry)
+SAC=($(sac_runs $PREV9 $PREV11))
 SAC_STOP=($(have $EVAL sac_frames_s0_minq sac_frames_s1_minq sac_s2_minq sac_s3_minq))
 mkdir -p $EVAL/pooled
 $PY docs/results/online96/pool.py $EVAL/pooled/epi_adaptive "${EPI[@]}"

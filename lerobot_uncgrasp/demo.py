@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+from lerobot_uncgrasp.eval.metrics import paired_difference
 from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, run_online_strategy, write_comparison
 from lerobot_uncgrasp.eval.plots import plot_per_class
 from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
@@ -91,8 +92,14 @@ def _gain_sentence(before: dict, after: dict) -> str:
     separated = (a - ah) > (b + bh) or (a + ah) < (b - bh)
     verdict = "beyond the evaluation's noise (the 95 % intervals do not overlap)" if separated else (
         "within the evaluation's noise (the 95 % intervals overlap): no gain is shown at this scale")
-    return (f"Online learning changed grasp success by {gain:+.1f} points ({100 * b:.1f} ± {100 * bh:.1f} % → "
-            f"{100 * a:.1f} ± {100 * ah:.1f} %), {verdict}.")
+    sentence = (f"Online learning changed grasp success by {gain:+.1f} points ({100 * b:.1f} ± {100 * bh:.1f} % → "
+                f"{100 * a:.1f} ± {100 * ah:.1f} %), {verdict}.")
+    mean, half, pairs = paired_difference(before, after)
+    if pairs >= 2 and not math.isnan(half):
+        beyond = "excludes" if abs(mean) > half else "includes"
+        sentence += (f" Paired scene by scene ({pairs} scenes, each policy on the same bin): {100 * mean:+.1f} ± "
+                     f"{100 * half:.1f} points, an interval that {beyond} zero.")
+    return sentence
 
 
 def run_demo(cfg: DemoConfig) -> Path:
@@ -120,7 +127,8 @@ def run_demo(cfg: DemoConfig) -> Path:
     t = time.time()
     rows = cached_curve(out / "eval" / "online_curve", online_dir, eval_env, seeds, method=ONLINE_METHOD)
     curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
-    finals[ONLINE_METHOD] = rows[-1]
+    # The last checkpoint's own metrics, with its episodes, so that it pairs with the offline policy scene by scene.
+    finals[ONLINE_METHOD] = json.loads((out / "eval" / "online_curve" / f"step_{rows[-1]['step']:06d}" / "metrics.json").read_text())
     timings["3. online checkpoints on the same bins (uncgrasp-eval)"] = time.time() - t
 
     paper_dir = None

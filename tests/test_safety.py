@@ -133,7 +133,9 @@ def test_min_grasp_q_declines_a_grasp_the_critic_rates_below_it():
         make_policy(min_grasp_q=1.0)
 
 
-def test_min_grasp_q_judges_the_maps_best_q_so_an_explorers_low_rated_pick_still_goes():
+def test_min_grasp_q_stops_a_greedy_decision_by_the_maps_best_q_and_never_an_explorer():
+    """The rule reads the best Q on the map, not the chosen pixel's, and only a greedy decision obeys it: an
+    explorer learns what its critic rates low by grasping there."""
     batch = maps_batch()
     policy = make_policy(ucb_ratio=1e4)  # the bonus decides the explorer's pick
     with torch.no_grad():
@@ -143,12 +145,13 @@ def test_min_grasp_q_judges_the_maps_best_q_so_an_explorers_low_rated_pick_still
     policy.select_action(batch, explore=True)
     explored = float(policy.last_selection["q"][0])
     assert 0 < explored < best < 1
-    for threshold, grasps in (((explored + best) / 2, True), (best + 1e-3, False)):
+    for threshold, greedy_grasps in (((explored + best) / 2, True), (best + 1e-3, False)):
         gated = make_policy(ucb_ratio=1e4, min_grasp_q=threshold)
         gated.load_state_dict(policy.state_dict())
         for explore in (False, True):
             gated.reset()
             gated.select_action(batch, explore=explore)
+            grasps = explore or greedy_grasps
             assert bool(gated.last_selection["no_grasp"][0]) is not grasps, (threshold, explore)
 
 

@@ -83,6 +83,21 @@ def ci95(values: list[float]) -> float:
     return float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
 
 
+def paired_difference(before: dict, after: dict, key: str = "grasp_success_rate") -> tuple[float, float, int]:
+    """Mean and 95 % CI half-width of `after - before` over the episodes both evaluations ran on the same
+    (scene seed, repeat), from their metrics' `per_episode` rows: (mean, half-width, pairs). Pairing takes the
+    scenes' own difficulty out of the comparison; (nan, nan, 0) when no episode pairs."""
+    def by_scene(metrics: dict) -> dict:
+        return {(r["scene_seed"], r.get("repeat", 0)): r[key] for r in metrics.get("per_episode", [])
+                if not math.isnan(r[key])}
+
+    b, a = by_scene(before), by_scene(after)
+    diffs = [a[k] - b[k] for k in sorted(b.keys() & a.keys())]
+    if not diffs:
+        return float("nan"), float("nan"), 0
+    return float(np.mean(diffs)), ci95(diffs), len(diffs)
+
+
 NO_OBJECT = "none"  # the class of attempts aimed at no object (the bin floor, a wall, empty space)
 
 

@@ -80,12 +80,16 @@ class UncGraspConfig(PreTrainedConfig):
     # held-out hard bins (docs/results/offline_labels/report.md).
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
-    # > 0: no grasp when the best candidate's Q is below this (the bin looks empty or ungraspable to the
-    # critic), as the heuristic labels stop where they rate nothing above 0. 0: always grasp the argmax (the
-    # paper's policy, which grasps until the attempt limit). 0.1, chosen on validation scenes, lifts every
-    # epistemic-adaptive run by 2-11 points of success at 0-3 points of clearing on the held-out hard bins, and
-    # the offline policy from 43.4 to 48.8 % at the same clearing; 0.2 trades clearing for success
-    # (docs/results/stop_rule/report.md).
+    # > 0: a greedy decision (evaluation, deployment) makes no grasp when the best candidate's Q is below
+    # this: the bin looks empty or ungraspable to the critic, as the heuristic labels stop where they rate
+    # nothing above 0. Exploring actors ignore it, since exploring is how a critic learns what it rates low
+    # (and every online run was measured learning without it). 0: always grasp the argmax until the attempt
+    # limit (the paper's policy, and a net whose Q is not yet trained on labels). 0.1, chosen on validation
+    # scenes by a rule fixed beforehand, lifts the offline policy from 43.4 to 48.8 % success on the held-out
+    # hard bins at the same clearing, and every epistemic-adaptive run by 2-11 points at 0-3 points of
+    # clearing; 0.2 trades clearing for success (docs/results/stop_rule). The offline recipes
+    # (configs/offline_{mv,qr}.json, so the online runs from them) and the four headline 96x128
+    # checkpoints in pretrained/ set 0.1.
     min_grasp_q: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)

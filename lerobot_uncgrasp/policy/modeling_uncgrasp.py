@@ -320,9 +320,9 @@ class UncGraspPolicy(PreTrainedPolicy):
         chosen_ok = candidates[batch_index, rows, cols]
         no_grasp = no_grasp | ~chosen_ok  # belt and braces: the chosen pixel itself must be a candidate
         too_low = torch.zeros_like(no_grasp)
-        if self.config.min_grasp_q > 0:
-            # "Nothing looks graspable" is the best Q on the map, not the chosen pixel's: an explorer's pick may
-            # rate low on purpose.
+        if self.config.min_grasp_q > 0 and not explore:
+            # Greedy decisions only: an explorer learns what its critic rates low by grasping there (and every
+            # online run was measured learning without the rule). "Nothing looks graspable" is the map's best Q.
             best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
             too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
             no_grasp = no_grasp | too_low

@@ -243,6 +243,7 @@ def test_a_real_uncgrasp_checkpoint_round_trips_and_its_card_shows_the_uncertain
     card = (staged / "README.md").read_text()
     assert "| critic | `qr` |" in card and "| num_quantiles | 10 |" in card and "| ucb_schedule | `cosine` |" in card
     assert "| ensemble_size | 3 |" in card and "| uncertainty | `epistemic` |" in card
+    assert "| min_grasp_q | 0 |" in card and "| retry_exclusion_radius | 0.015 |" in card  # the decision's settings
     loaded = UncGraspPolicy.from_pretrained(str(pull_checkpoint(staged)))
     for (name, a), (_, b) in zip(policy.state_dict().items(), loaded.state_dict().items(), strict=True):
         assert torch.equal(a, b), name

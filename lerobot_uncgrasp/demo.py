@@ -24,7 +24,7 @@ from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.metrics import paired_difference
-from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, run_online_strategy, write_comparison
+from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, ensure_dataset, run_online_strategy, write_comparison
 from lerobot_uncgrasp.eval.plots import plot_per_class
 from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
@@ -33,6 +33,10 @@ logger = logging.getLogger(__name__)
 
 REFERENCES = ("labels", "oracle", "random")
 ONLINE_METHOD = "online epistemic adaptive"
+# The shipped offline policy's pretraining recipe (docs/results/mixed96): configs/make_dataset.json with these.
+FRAMES_REPO_ID = "local/uncgrasp_demo_frames"
+FRAMES_SEED = 1
+FRAMES_RECIPE = ["--object_set=mixed", "--max_objects=17", "--store_camera_frames=false"]
 PAPER_SCALE_METHOD = "epistemic adaptive, 3000 steps (shipped)"
 
 # The scale of the fields left unset (None): the demo's, or with --quick a smoke test of the whole loop.
@@ -40,9 +44,9 @@ PAPER_SCALE_METHOD = "epistemic adaptive, 3000 steps (shipped)"
 # range (docs/results/twin): never used for training or by the tests.
 SCALES = {
     "demo": {"online_steps": 300, "checkpoint_every": 150, "eval_scene_seeds": [910001, 910002, 910003, 910004],
-             "eval_num_objects": 10, "eval_max_attempts": 12},
+             "eval_num_objects": 10, "eval_max_attempts": 12, "frame_scenes": 60},
     "quick": {"online_steps": 12, "checkpoint_every": 6, "eval_scene_seeds": [910001],
-              "eval_num_objects": 4, "eval_max_attempts": 3},
+              "eval_num_objects": 4, "eval_max_attempts": 3, "frame_scenes": 2},
 }
 
 
@@ -59,6 +63,11 @@ class DemoConfig:
     online_steps: int | None = None  # per learner, at 6 steps per grasp
     checkpoint_every: int | None = None
     online_num_objects: int = 10
+    # Pretraining frames in the online learner steps, the regime of every online gain measured here
+    # (docs/results/online_frames): `frame_scenes` bins made by the shipped policy's own dataset recipe
+    # (mixed objects, seed 1: its first bins), and `offline_fraction` of the learner steps on them. 0: none.
+    frame_scenes: int | None = None
+    offline_fraction: float = 0.5
     eval_scene_seeds: list[int] | None = None
     eval_num_objects: int | None = None
     eval_max_attempts: int | None = None
@@ -70,6 +79,8 @@ class DemoConfig:
         for name, value in SCALES["quick" if self.quick else "demo"].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
+        if not 0.0 <= self.offline_fraction <= 1.0 or self.frame_scenes < 0:
+            raise ValueError(f"Need 0 <= offline_fraction <= 1 and frame_scenes >= 0, got {self.offline_fraction}, {self.frame_scenes}")
         if self.online_steps < 1 or self.checkpoint_every < 1:
             raise ValueError(f"online_steps and checkpoint_every must be >= 1, got {self.online_steps}, {self.checkpoint_every}")
         if not self.eval_scene_seeds:
@@ -117,11 +128,21 @@ def run_demo(cfg: DemoConfig) -> Path:
     finals = {"offline": cached_evaluate(out / "eval" / "offline", str(policy_dir), eval_env, seeds, label="offline")}
     timings["1. shipped policy on held-out bins (uncgrasp-eval)"] = time.time() - t
 
+    frames = {}
+    if cfg.frame_scenes and cfg.offline_fraction > 0:
+        t = time.time()
+        root = ensure_dataset(out / "frames", FRAMES_REPO_ID, cfg.frame_scenes, (map_height, map_width),
+                              (cfg.camera_height, cfg.camera_width), seed=FRAMES_SEED, extra=FRAMES_RECIPE)
+        frames = {"offline_dataset_root": str(root), "offline_dataset_repo_id": FRAMES_REPO_ID,
+                  "offline_fraction": cfg.offline_fraction}
+        timings["0. pretraining frames (uncgrasp-make-dataset)"] = time.time() - t
+
     t = time.time()
     online_env = UncGraspBinEnvConfig(task="hard", num_objects=cfg.online_num_objects, **cam)
     online_dir = out / "online"
     summary = run_online_strategy(online_dir, policy_dir, online_env, "ucb", "epistemic", "cosine",
-                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed)
+                                  online_steps=cfg.online_steps, checkpoint_every=cfg.checkpoint_every, seed=cfg.seed,
+                                  **frames)
     timings["2. online learning (uncgrasp-online)"] = time.time() - t
 
     t = time.time()
@@ -159,7 +180,9 @@ def run_demo(cfg: DemoConfig) -> Path:
         f"Policy: `{cfg.policy_path}` (offline MV ConvSAC, N = 3, {map_height}×{map_width} maps; loaded from `{policy_dir}`).",
         f"Online: {cfg.online_steps} learner steps per agent at 6 steps per grasp on hard bins of {cfg.online_num_objects} "
         f"objects ({summary.get('grasps', '?')} grasps, {summary.get('grasps_per_minute', float('nan')):.1f} grasps/min, "
-        f"success while exploring {100 * summary.get('grasp_success_rate', float('nan')):.0f} %).",
+        f"success while exploring {100 * summary.get('grasp_success_rate', float('nan')):.0f} %); "
+        + (f"{100 * cfg.offline_fraction:g} % of the learner steps on the pretraining frames of {cfg.frame_scenes} bins."
+           if frames else "no pretraining frames in the learner steps."),
         f"Evaluation: held-out scene seeds {seeds}, {cfg.eval_num_objects} hard objects, {cfg.eval_max_attempts} attempts, "
         f"greedy, {cfg.camera_width}×{cfg.camera_height} camera. Rates are means over scenes with 95 % confidence "
         "half-widths (Student t).", "",
@@ -168,9 +191,10 @@ def run_demo(cfg: DemoConfig) -> Path:
            "docs/results/online_frames/report.md, run s0): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
         "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 20 min on 2 cores "
-        f"at 96×128); this demo runs {cfg.online_steps} without them, and on {len(seeds)} scenes a 95 % interval is wide. "
-        "docs/results/online_learning measures 5 such runs on 20 held-out hard scenes: +6.6 ± 2.4 points of success over "
-        "the offline policy (issue 11).", "",
+        f"at 96×128); this demo runs {cfg.online_steps}, and on {len(seeds)} scenes of {cfg.eval_num_objects} objects a "
+        "95 % interval is wide. On the benchmark's 20 held-out hard scenes of 17 objects (docs/results/stop_rule), the "
+        "shipped 3000-step policy gains +12.1 ± 6.7 points of success over the shipped offline one, paired on the same "
+        "scenes, both with the stop rule; five such runs pool to +9.0 ± 3.1 (issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

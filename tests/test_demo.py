@@ -20,6 +20,8 @@ def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_r
     for method in ("offline", ONLINE_METHOD, PAPER_SCALE_METHOD, "labels", "oracle", "random"):
         assert f"| {method} |" in text, method
     assert "Online learning changed grasp success by" in text
+    assert "50 % of the learner steps on the pretraining frames of 2 bins" in text  # the regime that gains
+    assert (tmp_path / "demo" / "frames" / "meta" / "info.json").is_file()
     assert "pretrained/epistemic-adaptive-mv-n3-96x128" in text  # the paper-scale online policy, shipped too
     results = json.loads((tmp_path / "demo" / "results" / "results.json").read_text())
     final = results["final"]

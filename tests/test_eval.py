@@ -29,6 +29,20 @@ def test_aggregate_by_hand():
         aggregate([])
 
 
+def test_a_paired_difference_takes_the_same_scenes_and_only_those():
+    from lerobot_uncgrasp.eval.metrics import ci95, paired_difference
+
+    def run(rates: dict[int, tuple[int, int]]) -> dict:
+        return aggregate([EpisodeResult(scene_seed=s, repeat=0, attempts=a, successes=k, objects_total=4, objects_remaining=4 - k)
+                          for s, (a, k) in rates.items()])
+
+    before = run({1: (4, 1), 2: (4, 2), 3: (4, 4)})
+    after = run({2: (4, 3), 1: (4, 4), 9: (4, 0)})  # scene 3 not run, scene 9 not run before: neither pairs
+    mean, half, pairs = paired_difference(before, after)
+    assert pairs == 2 and mean == pytest.approx((0.75 + 0.25) / 2) and half == pytest.approx(ci95([0.75, 0.25]))
+    assert paired_difference(before, run({5: (4, 1)}))[2] == 0
+
+
 def test_per_class_and_calibration_by_hand():
     from lerobot_uncgrasp.eval.metrics import ci95
 

@@ -40,9 +40,9 @@ def _run(cmd: list[str], log_path: Path) -> None:
 
 def ensure_dataset(root: Path, repo_id: str, num_scenes: int, map_shape: tuple[int, int] | None,
                    camera_shape: tuple[int, int] | None = None, seed: int = 0, log_dir: Path | None = None,
-                   config: str = "make_dataset.json") -> Path:
-    """The pretraining dataset (regular objects) at `root`, made with `uncgrasp-make-dataset` if absent
-    or short (the tool resumes a partial one)."""
+                   config: str = "make_dataset.json", extra: list[str] | None = None) -> Path:
+    """The pretraining dataset (regular objects, unless `extra` flags of `uncgrasp-make-dataset` say
+    otherwise) at `root`, made with `uncgrasp-make-dataset` if absent or short (the tool resumes a partial one)."""
     info = Path(root) / "meta" / "info.json"
     if info.exists() and json.loads(info.read_text()).get("total_episodes", 0) >= num_scenes:
         return Path(root)
@@ -53,6 +53,7 @@ def ensure_dataset(root: Path, repo_id: str, num_scenes: int, map_shape: tuple[i
         cmd += [f"--map_height={map_shape[0]}", f"--map_width={map_shape[1]}"]
     if camera_shape is not None:
         cmd += [f"--camera_height={camera_shape[0]}", f"--camera_width={camera_shape[1]}"]
+    cmd += list(extra or [])
     _run(cmd, Path(log_dir or Path(root).parent) / f"make_dataset_{Path(root).name}.log")
     return Path(root)
 

@@ -4,7 +4,8 @@
 
 1. the shipped offline policy (`pretrained/`, resolved from its Hub repo id; the shipped copy when
    the Hub cannot be reached) evaluated on held-out hard bins (`uncgrasp-eval`);
-2. online epistemic-adaptive UCB learning from it on other hard bins (`uncgrasp-online`, Ray, N = 3);
+2. online epistemic-adaptive UCB learning from it on other hard bins (`uncgrasp-online`, Ray, N = 3), half of
+   the learner steps on pretraining frames that `uncgrasp-make-dataset` makes by the policy's own recipe;
 3. the online checkpoints evaluated on the same held-out bins, beside the shipped policy after the
    paper's 3000 online steps (`paper_scale_path`), the heuristic labels, the oracle and a random grasp;
 4. a Markdown report: the table with 95 % confidence intervals, the learning curve, per-class bars,
@@ -24,7 +25,13 @@ from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.metrics import paired_difference
-from lerobot_uncgrasp.eval.pipeline import cached_curve, cached_evaluate, ensure_dataset, run_online_strategy, write_comparison
+from lerobot_uncgrasp.eval.pipeline import (
+    cached_curve,
+    cached_evaluate,
+    ensure_dataset,
+    run_online_strategy,
+    write_comparison,
+)
 from lerobot_uncgrasp.eval.plots import plot_per_class
 from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained

@@ -119,6 +119,32 @@ def test_a_grasp_that_changed_nothing_is_not_sent_again_but_one_that_moved_the_b
     assert policy.last_selection["pixel"][0].tolist() == first.tolist()
 
 
+def test_a_spot_that_failed_twice_is_left_whole_but_one_failure_excludes_only_its_small_disc():
+    """`retry_area_radius`: the second failure within that radius of an earlier one excludes the whole area
+    around it until reset; before the second, the policy picks as with the small disc alone."""
+    small = make_policy(retry_exclusion_radius=0.02)
+    area_m = 0.5  # 30 cells of 1.67 cm at 24x32: two failures anywhere on the map are "near"
+    batch = maps_batch()
+    picks = [small.select_action(batch) for _ in range(3)]
+    for failures, second_failure_counts in ((2, True), (3, False)):
+        area = make_policy(retry_exclusion_radius=0.02, retry_area_radius=area_m, retry_area_failures=failures)
+        area.load_state_dict(small.state_dict())
+        first, second = area.select_action(batch), area.select_action(batch)
+        assert torch.equal(first, picks[0]) and torch.equal(second, picks[1])  # one failure: the small disc only
+        p2 = area.last_selection["pixel"][0].float()
+        third = area.select_action(batch)  # the second pick failed too
+        if second_failure_counts:
+            p3 = area.last_selection["pixel"][0].float()
+            radius = area_m / area.grid.cell_size
+            assert bool(area.last_selection["no_grasp"][0]) or float((p3 - p2).norm()) > radius
+        else:
+            assert torch.equal(third, picks[2])
+    area.reset()
+    assert torch.equal(area.select_action(batch), picks[0])
+    with pytest.raises(ValueError, match="retry_area"):
+        make_policy(retry_area_failures=0)
+
+
 def test_min_grasp_q_declines_a_grasp_the_critic_rates_below_it():
     batch = maps_batch()
     policy = make_policy()

@@ -80,6 +80,13 @@ class UncGraspConfig(PreTrainedConfig):
     # held-out hard bins (docs/results/offline_labels/report.md).
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
+    # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
+    # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
+    # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
+    # memory: after one failure within about two cup radii 26 % held, after two 10 %, elsewhere 60 %
+    # (docs/results/retry_area). 0: only the `retry_exclusion_radius` disc of each failure (which this needs > 0).
+    retry_area_radius: float = 0.0
+    retry_area_failures: int = 2
     # > 0: a greedy decision (evaluation, deployment) makes no grasp when the best candidate's Q is below
     # this: the bin looks empty or ungraspable to the critic, as the heuristic labels stop where they rate
     # nothing above 0. Exploring actors ignore it, since exploring is how a critic learns what it rates low
@@ -228,6 +235,9 @@ class UncGraspConfig(PreTrainedConfig):
         if self.outcome_disc_radius > 0 and not self.local_transition_loss:
             raise ValueError("outcome_disc_radius > 0 needs local_transition_loss=true (the disc is computed on the "
                              "executed cells' crops)")
+        if self.retry_area_radius < 0 or self.retry_area_failures < 1:
+            raise ValueError(f"retry_area_radius must be >= 0 [m] and retry_area_failures >= 1, got "
+                             f"{self.retry_area_radius}, {self.retry_area_failures}")
         if self.retry_exclusion_radius < 0 or self.retry_min_height_change <= 0:
             raise ValueError(f"retry_exclusion_radius must be >= 0 and retry_min_height_change > 0 [m], got "
                              f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")

@@ -100,6 +100,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         self._excluded: dict[int, set[tuple[int, int]]] = {}  # batch sample -> pixels refused this episode
         self._excluded_regions: Tensor | None = None  # (B, H, W) bool: discs around failed grasps (`reset`)
         self._last_pick: tuple[Tensor, Tensor, Tensor] | None = None  # pixel (B, 2), height and mask (B, H, W)
+        self._failed_picks: list[Tensor] = []  # the pixels (B, 2) of the failed grasps this episode (-1: none)
 
     # ---------------------------------------------------------------- loading
 
@@ -158,6 +159,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         self._excluded = {}
         self._excluded_regions = None
         self._last_pick = None
+        self._failed_picks = []
 
     def set_online_step(self, step: int) -> None:
         """The online step count that drives the cosine UCB schedule."""
@@ -348,9 +350,10 @@ class UncGraspPolicy(PreTrainedPolicy):
             self._last_pick = (pixel.clone(), height.clone(), mask.clone())
         return action
 
-    def _pick_discs(self, pixel: Tensor, H: int, W: int) -> Tensor:
-        """(B, H, W) bool: the cells within `retry_exclusion_radius` of each sample's pick (none for pixel -1)."""
-        radius = self.config.retry_exclusion_radius / self.grid.cell_size
+    def _pick_discs(self, pixel: Tensor, H: int, W: int, radius_m: float | None = None) -> Tensor:
+        """(B, H, W) bool: the cells within `radius_m` (default `retry_exclusion_radius`) of each sample's pick
+        (none for pixel -1)."""
+        radius = (self.config.retry_exclusion_radius if radius_m is None else radius_m) / self.grid.cell_size
         rows = torch.arange(H, device=pixel.device)[None, :, None]
         cols = torch.arange(W, device=pixel.device)[None, None, :]
         r, c = pixel[:, 0, None, None], pixel[:, 1, None, None]
@@ -369,7 +372,21 @@ class UncGraspPolicy(PreTrainedPolicy):
         unchanged = both.flatten(1).any(dim=1) & (change < self.config.retry_min_height_change)
         if unchanged.any():
             region = disc & unchanged[:, None, None]
+            if self.config.retry_area_radius > 0:
+                region = region | self._failed_area(torch.where(unchanged[:, None], pixel, -1), *height.shape[1:])
             self._excluded_regions = region if self._excluded_regions is None else self._excluded_regions | region
+
+    def _failed_area(self, failed: Tensor, H: int, W: int) -> Tensor:
+        """(B, H, W) bool: the disc of `retry_area_radius` around this failure (pixel (B, 2), -1 for none) where
+        it is the `retry_area_failures`-th failure of the episode within that radius, and nothing elsewhere."""
+        if self._failed_picks and self._failed_picks[0].shape != failed.shape:
+            self._failed_picks = []  # another batch: its episode's failures are not these
+        self._failed_picks.append(failed.clone())
+        radius = self.config.retry_area_radius / self.grid.cell_size
+        earlier = torch.stack(self._failed_picks, dim=1).float()  # (B, F, 2), this one included
+        near = ((earlier - failed[:, None].float()).norm(dim=2) <= radius + 1e-6) & (earlier[..., 0] >= 0)
+        crowded = (near.sum(dim=1) >= self.config.retry_area_failures) & (failed[:, 0] >= 0)
+        return self._pick_discs(failed, H, W, self.config.retry_area_radius) & crowded[:, None, None]
 
     @staticmethod
     def _no_grasp_reason(mask: Tensor, finite: Tensor, candidates: Tensor) -> str:

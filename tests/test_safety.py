@@ -141,6 +141,12 @@ def test_a_spot_that_failed_twice_is_left_whole_but_one_failure_excludes_only_it
             assert torch.equal(third, picks[2])
     area.reset()
     assert torch.equal(area.select_action(batch), picks[0])
+    # An explorer keeps only the small disc: every online run learned without the area memory.
+    small.reset()
+    explored = [small.select_action(batch, explore=True) for _ in range(3)]
+    explorer = make_policy(retry_exclusion_radius=0.02, retry_area_radius=area_m)
+    explorer.load_state_dict(small.state_dict())
+    assert all(torch.equal(explorer.select_action(batch, explore=True), p) for p in explored)
     with pytest.raises(ValueError, match="retry_area"):
         make_policy(retry_area_failures=0)
 

@@ -306,7 +306,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             score = q_map = self.model.critic_q(internals["state_features"], action_map.unsqueeze(1)).mean(dim=1)  # Q of the sampled actions
         height, mask = internals["obs"][OBS_HEIGHT][:, 0], internals["obs"][OBS_MASK][:, 0] > 0.5
         B, H, W = score.shape
-        self._exclude_unchanged_picks(height, mask)
+        self._exclude_unchanged_picks(height, mask, area=not explore)
         finite = torch.isfinite(score) & torch.isfinite(q_map) & torch.isfinite(action_map).all(dim=1)
         broken = (mask & ~finite).reshape(B, -1).any(dim=1)  # (B,): a non-finite output where it could be chosen
         candidates = mask & finite & ~self._excluded_mask(B, H, W, score.device)
@@ -359,9 +359,10 @@ class UncGraspPolicy(PreTrainedPolicy):
         r, c = pixel[:, 0, None, None], pixel[:, 1, None, None]
         return ((rows - r).square() + (cols - c).square() <= radius**2 + 1e-6) & (r >= 0)
 
-    def _exclude_unchanged_picks(self, height: Tensor, mask: Tensor) -> None:
+    def _exclude_unchanged_picks(self, height: Tensor, mask: Tensor, area: bool = True) -> None:
         """Exclude the disc around the last pick where nothing in it moved since (`retry_exclusion_radius`):
-        the grasp failed and the same heights would draw it again. Cells seen before and now count."""
+        the grasp failed and the same heights would draw it again. Cells seen before and now count. With
+        `area` (greedy decisions: every online run learned without it), also `retry_area_radius`'s area."""
         last = self._last_pick
         if self.config.retry_exclusion_radius <= 0 or last is None or last[1].shape != height.shape:
             return
@@ -372,7 +373,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         unchanged = both.flatten(1).any(dim=1) & (change < self.config.retry_min_height_change)
         if unchanged.any():
             region = disc & unchanged[:, None, None]
-            if self.config.retry_area_radius > 0:
+            if self.config.retry_area_radius > 0 and area:
                 region = region | self._failed_area(torch.where(unchanged[:, None], pixel, -1), *height.shape[1:])
             self._excluded_regions = region if self._excluded_regions is None else self._excluded_regions | region
 

@@ -84,7 +84,8 @@ class UncGraspConfig(PreTrainedConfig):
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
     # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
     # memory: after one failure within about two cup radii 26 % held, after two 10 %, elsewhere 60 %
-    # (docs/results/retry_area). 0: only the `retry_exclusion_radius` disc of each failure (which this needs > 0).
+    # (docs/results/retry_area). Greedy decisions only, as `min_grasp_q`: every online run learned without it.
+    # 0: only the `retry_exclusion_radius` disc of each failure (which this needs > 0).
     retry_area_radius: float = 0.0
     retry_area_failures: int = 2
     # > 0: a greedy decision (evaluation, deployment) makes no grasp when the best candidate's Q is below

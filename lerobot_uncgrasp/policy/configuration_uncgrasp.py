@@ -83,10 +83,12 @@ class UncGraspConfig(PreTrainedConfig):
     # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
     # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
-    # memory: after one failure within about two cup radii 26 % held, after two 10 %, elsewhere 60 %
+    # memory: after one failure within about two cup radii 26 % held, after two 10 %, elsewhere 60 %. 0.045
+    # (three cup radii), chosen on validation scenes, lifts the offline MV policy from 48.8 to 53.1 % success
+    # on the held-out hard bins with the stop rule, sac by 4 points, and leaves the UCB-trained policies level
     # (docs/results/retry_area). Greedy decisions only, as `min_grasp_q`: every online run learned without it.
     # 0: only the `retry_exclusion_radius` disc of each failure (which this needs > 0).
-    retry_area_radius: float = 0.0
+    retry_area_radius: float = 0.045
     retry_area_failures: int = 2
     # > 0: a greedy decision (evaluation, deployment) makes no grasp when the best candidate's Q is below
     # this: the bin looks empty or ungraspable to the critic, as the heuristic labels stop where they rate

@@ -199,9 +199,9 @@ def run_demo(cfg: DemoConfig) -> Path:
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
         "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 20 min on 2 cores "
         f"at 96×128); this demo runs {cfg.online_steps}, and on {len(seeds)} scenes of {cfg.eval_num_objects} objects a "
-        "95 % interval is wide. On the benchmark's 20 held-out hard scenes of 17 objects (docs/results/stop_rule), the "
-        "shipped 3000-step policy gains +12.1 ± 6.7 points of success over the shipped offline one, paired on the same "
-        "scenes, both with the stop rule; five such runs pool to +9.0 ± 3.1 (issue 11).", "",
+        "95 % interval is wide. On the benchmark's 20 held-out hard scenes of 17 objects (docs/results/retry_area), the "
+        "shipped 3000-step policy gains +8.5 ± 5.2 points of success over the shipped offline one, paired on the same "
+        "scenes, both as they load; five such runs pool to +5.2 ± 2.6 (issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

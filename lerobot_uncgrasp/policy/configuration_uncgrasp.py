@@ -83,7 +83,7 @@ class UncGraspConfig(PreTrainedConfig):
     # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
     # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
-    # memory: after one failure within about two cup radii 26 % held, after two 10 %, elsewhere 60 %. 0.045
+    # memory: after one failure within about two cup radii 26 % held, after two or more 10 %, elsewhere 60 %. 0.045
     # (three cup radii), chosen on validation scenes, lifts the offline MV policy from 48.8 to 53.1 % success
     # on the held-out hard bins with the stop rule, sac by 4 points, and leaves the UCB-trained policies level
     # (docs/results/retry_area). Greedy decisions only, as `min_grasp_q`: every online run learned without it.

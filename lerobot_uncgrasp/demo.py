@@ -33,6 +33,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     write_comparison,
 )
 from lerobot_uncgrasp.eval.plots import plot_per_class
+from lerobot_uncgrasp.eval.run import curve_step_dir
 from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
@@ -153,10 +154,11 @@ def run_demo(cfg: DemoConfig) -> Path:
     timings["2. online learning (uncgrasp-online)"] = time.time() - t
 
     t = time.time()
-    rows = cached_curve(out / "eval" / "online_curve", online_dir, eval_env, seeds, method=ONLINE_METHOD)
+    curve_dir = out / "eval" / "online_curve"
+    rows = cached_curve(curve_dir, online_dir, eval_env, seeds, method=ONLINE_METHOD)
     curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
     # The last checkpoint's own metrics, with its episodes, so that it pairs with the offline policy scene by scene.
-    finals[ONLINE_METHOD] = json.loads((out / "eval" / "online_curve" / f"step_{rows[-1]['step']:06d}" / "metrics.json").read_text())
+    finals[ONLINE_METHOD] = json.loads((curve_step_dir(curve_dir, rows[-1]["step"]) / "metrics.json").read_text())
     timings["3. online checkpoints on the same bins (uncgrasp-eval)"] = time.time() - t
 
     paper_dir = None
@@ -181,7 +183,7 @@ def run_demo(cfg: DemoConfig) -> Path:
         plot_per_class(out / "results" / "per_class.png", per_class, title="per class, held-out hard bins")
     last_step = rows[-1]["step"]
     before_maps = sorted((out / "eval" / "offline" / "maps").glob("*.png"))[:1]
-    after_maps = sorted((out / "eval" / "online_curve" / f"step_{last_step:06d}" / "maps").glob("*.png"))[:1]
+    after_maps = sorted((curve_step_dir(curve_dir, last_step) / "maps").glob("*.png"))[:1]
     lines = [
         "# uncgrasp demo: the shipped offline policy, online epistemic-adaptive UCB, evaluation", "",
         f"Policy: `{cfg.policy_path}` (offline MV ConvSAC, N = 3, {map_height}×{map_width} maps; loaded from `{policy_dir}`).",

@@ -367,12 +367,17 @@ def checkpoint_step(path: str | Path) -> int | None:
     return int(m.group(1)) if m else None
 
 
+def curve_step_dir(output_dir: Path, step: int) -> Path:
+    """Where `evaluate_curve` writes the evaluation of the checkpoint at `step` (metrics.json, maps/)."""
+    return Path(output_dir) / f"step_{step:06d}"
+
+
 def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds: list[int], output_dir: Path,
                    repeats: int = 1, map_scenes: int = 1, device: str = "cpu", method: str = "policy", progress: bool = True) -> list[dict]:
     """Evaluate (step, checkpoint) pairs: a learning curve; writes curve.csv and curve.png."""
     rows = []
     for step, path in paths:
-        m = evaluate(path, env_cfg, scene_seeds, Path(output_dir) / f"step_{step:06d}", repeats, map_scenes,
+        m = evaluate(path, env_cfg, scene_seeds, curve_step_dir(output_dir, step), repeats, map_scenes,
                      label=f"{method} step {step}", device=device, progress=progress)
         rows.append({"step": step, **{k: v for k, v in m.items() if k not in ("per_episode", "per_class", "calibration", "diagnostics")},
                      **{f"diag_{k}": v for k, v in m.get("diagnostics", {}).items()}})

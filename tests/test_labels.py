@@ -5,7 +5,13 @@ import pytest
 import torch
 
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, approach_from_angles
-from lerobot_uncgrasp.datasets.labels import LabelConfig, best_label_grasp, heuristic_labels, heuristic_targets
+from lerobot_uncgrasp.datasets.labels import (
+    LabelConfig,
+    best_label_grasp,
+    heuristic_labels,
+    heuristic_targets,
+    surface_centre_distance,
+)
 from lerobot_uncgrasp.perception import TopDownMaps
 
 GRID = WorkspaceGrid(height=48, width=64)  # 6.25 mm cells: the 30 mm cup covers a disc of radius 2.4 cells
@@ -54,6 +60,29 @@ def test_flat_face_beats_a_sphere():
     labels = heuristic_labels(_maps(height), GRID.cell_size)
     assert labels.q[_cell(0.4, 0.0)] > labels.q[_cell(0.6, 0.0)] + 0.2
     assert labels.q[_cell(0.6, 0.0)] > 0  # the sphere's top is still an object
+
+
+def test_lever_labels_rank_a_long_blocks_middle_above_its_ends_and_each_touching_block_has_its_own_centre():
+    """`lever_scale`: a lift far out on an object tears it off, so Q falls with the distance from the centre of the
+    surface under the cup; a height step separates two touching blocks into two surfaces."""
+    long_bar = _box(0.45, 0.0, 0.16, 0.08, 0.02)  # 16 cm long: its flat ends are as flat as its middle
+    beside = _box(0.6, 0.0, 0.06, 0.08, 0.04)  # touches the bar's end, 2 cm higher
+    height = np.maximum(long_bar, beside)
+    plain = heuristic_labels(_maps(height), GRID.cell_size)
+    lever = heuristic_labels(_maps(height), GRID.cell_size, config=LabelConfig(lever_scale=0.03))
+    middle, end = _cell(0.45, 0.0), _cell(0.45 - 0.05, 0.0)
+    assert plain.q[middle] == pytest.approx(plain.q[end], abs=1e-3)  # the paper's labels cannot tell them apart
+    assert lever.q[middle] > 0.9 and lever.q[end] < 0.3
+    assert lever.q[_cell(0.6, 0.0)] > 0.9  # the higher block is a surface of its own, centred on itself
+
+    distance = surface_centre_distance(torch.from_numpy(height.astype(np.float32))[None, None],
+                                       torch.from_numpy(height > 0.004)[None, None], GRID.cell_size, 0.008)[0, 0]
+    assert float(distance[middle]) < GRID.cell_size and float(distance[end]) == pytest.approx(0.05, abs=GRID.cell_size)
+    step = _cell(0.57, 0.0)  # the bar's cell at the step up to the higher block: on no surface
+    assert plain.objects[step] and math.isinf(float(distance[step])) and lever.q[step] == 0.0
+    assert math.isinf(float(distance[_cell(0.35, 0.1)]))  # the floor
+    with pytest.raises(ValueError, match="lever_scale"):
+        LabelConfig(lever_scale=0.0)
 
 
 def test_action_target_points_down_the_normal():

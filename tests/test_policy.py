@@ -241,6 +241,33 @@ def test_pick_erosion_ranks_a_pixel_by_its_worst_neighbour():
         UncGraspConfig(**SMALL, pick_erosion=-1)
 
 
+def test_greedy_lcb_ranks_a_greedy_pick_by_q_minus_the_agents_spread_and_never_an_explorers():
+    batch = random_maps(B=3)
+    plain, lcb = make_policy(), make_policy(greedy_lcb_ratio=2.0)
+    lcb.load_state_dict(plain.state_dict())
+    with torch.no_grad():
+        maps = plain.predict_maps(batch)
+    sigma = maps["v_epistemic"].sqrt()
+    assert float(sigma.std()) > 0  # the random agents disagree unevenly, so the ranking can change
+
+    def flat_pick(policy, explore):
+        policy.reset()
+        policy.select_action(batch, explore=explore)
+        pixel = policy.last_selection["pixel"]
+        return pixel[:, 0] * W + pixel[:, 1]
+
+    expected = (maps["q"] - 2.0 * sigma).reshape(3, -1).argmax(1)
+    assert (expected != maps["q"].reshape(3, -1).argmax(1)).any()  # the penalty changes some pick here
+    assert (flat_pick(lcb, False) == expected).all()
+    assert (flat_pick(plain, False) == maps["q"].reshape(3, -1).argmax(1)).all()
+    assert (flat_pick(lcb, True) == flat_pick(plain, True)).all()  # an explorer adds the bonus, never the penalty
+    flat_pick(lcb, False)  # the executed grasp reports its Q, not its lower bound
+    torch.testing.assert_close(lcb.last_selection["q"], maps["q"].reshape(3, -1).gather(1, expected[:, None])[:, 0])
+    for bad in (-0.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="greedy_lcb_ratio"):
+            UncGraspConfig(**SMALL, greedy_lcb_ratio=bad)
+
+
 def test_sac_exploration_samples_and_greedy_is_deterministic():
     policy = make_policy(exploration="sac")
     batch = random_maps(B=2)

@@ -119,6 +119,42 @@ def test_a_grasp_that_changed_nothing_is_not_sent_again_but_one_that_moved_the_b
     assert policy.last_selection["pixel"][0].tolist() == first.tolist()
 
 
+def test_a_greedy_pick_whose_disc_did_not_fall_failed_even_when_something_in_it_moved():
+    """`retry_min_drop`: a greedy decision also counts a pick as failed where the disc's mean height fell by less
+    than it (a block fell back, a neighbour was pushed in); a disc that fell by more (the object left) may be picked
+    again, and an explorer keeps the "nothing moved" rule alone."""
+    policy = make_policy(retry_exclusion_radius=0.02, retry_area_radius=0.0, retry_min_drop=0.02)
+    radius = 0.02 / policy.grid.cell_size
+    batch = maps_batch()
+    policy.select_action(batch)
+    first = policy.last_selection["pixel"][0].clone()
+    r, c = int(first[0]), int(first[1])
+
+    def after(change: float) -> dict[str, torch.Tensor]:
+        heights = batch[OBS_HEIGHT].clone()
+        heights[0, 0, max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] += change
+        return {**batch, OBS_HEIGHT: heights}
+
+    for change, explore, excluded in ((0.01, False, True), (-0.01, False, True), (-0.03, False, False),
+                                      (0.01, True, False)):
+        policy.reset()
+        policy.select_action(batch, explore=explore)
+        first = policy.last_selection["pixel"][0].clone()
+        policy.select_action(after(change), explore=explore)
+        moved = float((policy.last_selection["pixel"][0] - first).float().norm())
+        assert (moved > radius) == excluded, (change, explore)
+    plain = make_policy(retry_exclusion_radius=0.02, retry_area_radius=0.0)
+    plain.load_state_dict(policy.state_dict())
+    plain.select_action(batch)
+    plain.select_action(after(0.01))  # something moved: the plain rule excludes nothing, as a fresh policy
+    fresh = make_policy(retry_exclusion_radius=0.02, retry_area_radius=0.0)
+    fresh.load_state_dict(policy.state_dict())
+    fresh.select_action(after(0.01))
+    assert plain.last_selection["pixel"][0].tolist() == fresh.last_selection["pixel"][0].tolist()
+    with pytest.raises(ValueError, match="retry_min_drop"):
+        make_policy(retry_min_drop=-0.01)
+
+
 def test_a_spot_that_failed_twice_is_left_whole_but_one_failure_excludes_only_its_small_disc():
     """`retry_area_radius`: the second failure within that radius of an earlier one excludes the whole area
     around it until reset; before the second, the policy picks as with the small disc alone."""

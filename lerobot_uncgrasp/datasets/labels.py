@@ -27,10 +27,18 @@ class LabelConfig:
     normal_std_scale: float = 0.1  # Q = s / (s + std): 1 on a plane, 0.5 where std == s
     normal_smoothing: int = 1  # slope-averaging radius [cells] for the normals
     max_tilt: float | None = 0.6  # Q = 0 where the approach would tilt more (None = no limit)
+    # > 0 [m]: Q also falls with the distance d from the centre of the surface under the cup, by
+    # 1 / (1 + (d / lever_scale)^2): a lift far out on an object tears it off by the moment of its weight
+    # (what the twin's tear-offs are, docs/results/failure_memory). A surface is a connected region of object
+    # cells with no height step above `surface_step` between neighbours. None: the paper's labels.
+    lever_scale: float | None = None
+    surface_step: float = 0.008
 
     def __post_init__(self):
         if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
             raise ValueError(f"Bad label config: {self}")
+        if self.lever_scale is not None and not self.lever_scale > 0 or not self.surface_step > 0:
+            raise ValueError(f"lever_scale must be None or > 0 and surface_step > 0 [m]: {self}")
 
 
 @dataclass
@@ -63,6 +71,35 @@ def object_mask(height: torch.Tensor, mask: torch.Tensor, background: torch.Tens
     return valid & (height - reference >= min_height)
 
 
+def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_size: float, step: float) -> torch.Tensor:
+    """(B, 1, H, W) distance [m] from each object cell to the centroid of its surface, inf elsewhere. A surface is
+    a 4-connected region of object cells none of which has a neighbour more than `step` [m] higher or lower: the
+    cells at a step (an object's rim, where two objects touch) separate surfaces and belong to none."""
+    from scipy import ndimage
+
+    h = height[:, 0]
+    padded = F.pad(h[:, None], (1, 1, 1, 1), mode="replicate")[:, 0]
+    H, W = h.shape[-2:]
+    neighbours = torch.stack([padded[:, 1 + dr:1 + dr + H, 1 + dc:1 + dc + W]
+                              for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))])
+    flat = (neighbours - h).abs().amax(dim=0) <= step
+    interior = (objects[:, 0] & flat).cpu().numpy()
+    distance = np.full(interior.shape, np.inf, dtype=np.float32)
+    rows, cols = np.indices(interior.shape[1:])
+    for b, cells in enumerate(interior):
+        segments, count = ndimage.label(cells)
+        if count == 0:
+            continue
+        index = np.arange(1, count + 1)
+        size = ndimage.sum_labels(cells, segments, index)
+        centre_r = ndimage.sum_labels(rows, segments, index) / size
+        centre_c = ndimage.sum_labels(cols, segments, index) / size
+        inside = segments > 0
+        seg = segments[inside] - 1
+        distance[b][inside] = np.hypot(rows[inside] - centre_r[seg], cols[inside] - centre_c[seg]) * cell_size
+    return torch.from_numpy(distance).to(height)[:, None]
+
+
 def heuristic_targets(
     height: torch.Tensor,
     mask: torch.Tensor,
@@ -76,7 +113,9 @@ def heuristic_targets(
     (the valid cells: off-object cells are defined targets with Q = 0) and objects (B, H, W) bool.
     Q = s / (s + std) * f, where std is the spread sqrt(1 - |mean n|^2) of the unit normals over the
     valid cells of a cup-sized disc, f the fraction of that disc with valid depth (a cup over holes
-    is a gamble), and Q = 0 off objects, at invalid cells and beyond `max_tilt`.
+    is a gamble), and Q = 0 off objects, at invalid cells and beyond `max_tilt`. With `lever_scale`, Q is
+    also divided by 1 + (d / lever_scale)^2, d the distance to the centre of the cell's surface
+    (`surface_centre_distance`), and is 0 on the step cells between surfaces.
     """
     config = config or LabelConfig()
     if height.ndim != 4 or height.shape[1] != 1 or mask.shape != height.shape:
@@ -99,6 +138,10 @@ def heuristic_targets(
     if config.max_tilt is not None:
         tilt = torch.acos(normals[:, 2:3].clamp(-1.0, 1.0))
         keep = keep & (tilt <= config.max_tilt)
+    if config.lever_scale is not None:
+        distance = surface_centre_distance(height, objects, cell_size, config.surface_step)
+        q = q / (1.0 + (distance / config.lever_scale) ** 2)
+        keep = keep & torch.isfinite(distance)
     q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
     return {
         "q": q[:, 0],

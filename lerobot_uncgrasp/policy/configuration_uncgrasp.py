@@ -6,6 +6,7 @@ Every hyper-parameter is named once here; the names are CLI flags (`--policy.cri
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
@@ -80,6 +81,13 @@ class UncGraspConfig(PreTrainedConfig):
     # held-out hard bins (docs/results/offline_labels/report.md).
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
+    # > 0 [m]: for greedy decisions a pick also counts as failed (its disc excluded, and counted toward
+    # `retry_area_radius`) where the mean height of the disc fell by less than this: the object did not leave,
+    # though something in the disc moved (a block that tore off fell back, a neighbour was pushed). Measured on
+    # the offline MV policy's 444 attempts on the 20 validation scenes: "nothing moved" saw 160 of the 227
+    # failures; a mean drop under 0.02 m sees 222 of them and 6 of the 217 held grasps, which lower their disc
+    # by 36 mm or more in 90 % of cases (docs/results/failure_memory). 0: only "nothing moved".
+    retry_min_drop: float = 0.0
     # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
     # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
@@ -101,6 +109,11 @@ class UncGraspConfig(PreTrainedConfig):
     # (configs/offline_{mv,qr}.json, so the online runs from them) and the four headline 96x128
     # checkpoints in pretrained/ set 0.1.
     min_grasp_q: float = 0.0
+    # > 0: a greedy decision ranks the pixels by Q - kappa * sigma, sigma the agents' disagreement (the square
+    # root of v_epistemic), instead of by Q: the argmax of an imperfect critic lands where it overestimates
+    # most, and the agents disagree most there. Exploring actors ignore it (they add the UCB bonus instead).
+    # 0: argmax Q (the paper's greedy pick).
+    greedy_lcb_ratio: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -230,6 +243,10 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"bootstrap_prob must be in (0, 1], got {self.bootstrap_prob}")
         if self.bc_weight < 0:
             raise ValueError(f"bc_weight must be >= 0, got {self.bc_weight}")
+        if not (math.isfinite(self.retry_min_drop) and self.retry_min_drop >= 0):
+            raise ValueError(f"retry_min_drop must be a finite length >= 0 [m], got {self.retry_min_drop}")
+        if not (math.isfinite(self.greedy_lcb_ratio) and self.greedy_lcb_ratio >= 0):
+            raise ValueError(f"greedy_lcb_ratio must be a finite number >= 0, got {self.greedy_lcb_ratio}")
         if not 0.0 <= self.min_grasp_q < 1.0:
             raise ValueError(f"min_grasp_q must lie in [0, 1), got {self.min_grasp_q}")
         if self.outcome_disc_radius < 0 or self.outcome_disc_max_step <= 0:

@@ -299,6 +299,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         action_map, q_map, delta = maps["action_map"], maps["q"], 0.0
         if not explore:
             score = q_map
+            if self.config.greedy_lcb_ratio > 0:
+                score = ucb(q_map, ucb_bonus_map(maps["v_epistemic"], "std"), -self.config.greedy_lcb_ratio)
         elif self.config.exploration == "ucb":
             score, delta = maps["q_ucb"], self.ucb_delta
         else:
@@ -362,19 +364,24 @@ class UncGraspPolicy(PreTrainedPolicy):
     def _exclude_unchanged_picks(self, height: Tensor, mask: Tensor, area: bool = True) -> None:
         """Exclude the disc around the last pick where nothing in it moved since (`retry_exclusion_radius`):
         the grasp failed and the same heights would draw it again. Cells seen before and now count. With
-        `area` (greedy decisions: every online run learned without it), also `retry_area_radius`'s area."""
+        `area` (greedy decisions: every online run learned without it), also where the disc's mean height fell
+        by less than `retry_min_drop` (the object is still there), and `retry_area_radius`'s area."""
         last = self._last_pick
         if self.config.retry_exclusion_radius <= 0 or last is None or last[1].shape != height.shape:
             return
         pixel, before, seen_before = last
         disc = self._pick_discs(pixel, *height.shape[1:])
         both = disc & mask & seen_before
+        seen = both.flatten(1).any(dim=1)
         change = torch.where(both, (height - before).abs(), torch.zeros_like(height)).flatten(1).amax(dim=1)
-        unchanged = both.flatten(1).any(dim=1) & (change < self.config.retry_min_height_change)
-        if unchanged.any():
-            region = disc & unchanged[:, None, None]
+        failed = seen & (change < self.config.retry_min_height_change)
+        if area and self.config.retry_min_drop > 0:
+            drop = torch.where(both, before - height, torch.zeros_like(height)).flatten(1).sum(dim=1)
+            failed = failed | (seen & (drop < self.config.retry_min_drop * both.flatten(1).sum(dim=1)))
+        if failed.any():
+            region = disc & failed[:, None, None]
             if self.config.retry_area_radius > 0 and area:
-                region = region | self._failed_area(torch.where(unchanged[:, None], pixel, -1), *height.shape[1:])
+                region = region | self._failed_area(torch.where(failed[:, None], pixel, -1), *height.shape[1:])
             self._excluded_regions = region if self._excluded_regions is None else self._excluded_regions | region
 
     def _failed_area(self, failed: Tensor, H: int, W: int) -> Tensor:

@@ -34,7 +34,7 @@ import torch
 from lerobot_uncgrasp.datasets.labels import LabelConfig
 from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
-from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, default_eval_env, make_grasper, run_episodes
+from lerobot_uncgrasp.eval.run import LabelsGrasper, OracleGrasper, PolicyGrasper, default_eval_env, make_grasper, run_episodes
 
 HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
 
@@ -123,6 +123,36 @@ class LabelsNearBestGrasper(LabelsGrasper):
         return np.array([x, y, z, *labels.action[:, r, c]], dtype=np.float32)
 
 
+class MassBlindOracleGrasper(OracleGrasper):
+    """The oracle without what no camera sees: it plans every grasp as if each object's density were uniform (its
+    centre of mass at the volume-weighted centre of its collision geoms), so it cannot tell an L or T block's heavy
+    head from its light handle, and learns nothing from a tear-off. Its score bounds what a policy that sees only
+    the geometry can reach on the twin's bins (docs/results/failure_memory)."""
+
+    def act(self, env):
+        import dataclasses
+
+        scene = env.unwrapped.scene
+        true_states = scene.object_states
+
+        def uniform_density_states(*args, **kwargs):
+            states = true_states(*args, **kwargs)
+            m, d = scene.model, scene.data
+            for i, state in enumerate(states):
+                geoms = np.flatnonzero((m.geom_bodyid == state.body_id) & (m.geom_contype > 0))
+                if state.spec.heavy_ratio != 1.0 and geoms.size:
+                    volume = np.prod(m.geom_size[geoms], axis=1)  # the blocks' boxes: half-sizes
+                    centre = (d.geom_xpos[geoms] * volume[:, None]).sum(axis=0) / volume.sum()
+                    states[i] = dataclasses.replace(state, com=scene.frame.to_base(centre))
+            return states
+
+        scene.object_states = uniform_density_states
+        try:
+            return super().act(env)
+        finally:
+            del scene.object_states  # the class's method again
+
+
 class HybridGrasper(PolicyGrasper):
     """One half of the grasp from the checkpoint, the other from the heuristic labels on the same maps:
     `policy-pixel+labels-tilt` keeps the policy's pixel and takes the labels' (alpha, beta) there;
@@ -189,7 +219,7 @@ def refuse_a_learning_time_retry_setting(config, overrides: dict, method: str) -
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("method", help="oracle | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
+    p.add_argument("method", help="oracle | oracle-mass-blind | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
                                   "HYBRID one of " + ", ".join(HYBRIDS))
     p.add_argument("out", type=Path)
     p.add_argument("seeds", nargs="?", default=",".join(str(s) for s in range(910001, 910021)))
@@ -218,6 +248,10 @@ def main():
             grasper = LabelsNoRepeatDiscGrasper()
         elif kind == "labels-near":
             grasper = LabelsNearBestGrasper(float(path))
+        elif kind == "labels-lever":  # the heuristic labels with LabelConfig.lever_scale = the given metres
+            grasper = LabelsGrasper(LabelConfig(lever_scale=float(path)))
+        elif kind == "oracle-mass-blind":
+            grasper = MassBlindOracleGrasper()
         elif kind in HYBRIDS:
             grasper = HybridGrasper(kind, path)
         else:

@@ -1,0 +1,75 @@
+"""Why objects stay in the bin (docs/results/failure_memory): at every greedy decision, each object still in the bin
+as the policy sees it.
+
+    MUJOCO_GL=egl python docs/results/failure_memory/left_behind.py CKPT OUT.jsonl 910001,910002,...
+
+One JSON line per decision: scene_seed, decision, no_grasp (the policy stopped), reason, and `objects`, one row per
+object in the bin: class, top (the map cells where it is the topmost surface, by the twin's ground truth), seen (those
+with valid depth: the only cells a grasp can aim at), q_seen (the critic's best Q there), q_open (the best Q there
+outside the cells the retry memory excluded; null when none is left) and sigma (the agents' mean spread there).
+"""
+
+import argparse
+import json
+
+import numpy as np
+import torch
+
+from lerobot_uncgrasp.constants import OBS_MASK
+from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, run_episodes
+from lerobot_uncgrasp.sim.oracle import _surface
+
+
+class LeftBehindGrasper(PolicyGrasper):
+    def __init__(self, path, out):
+        super().__init__(path)
+        self.out, self.decision, self.scene_seed = out, 0, None
+
+    def new_episode(self):
+        super().new_episode()
+        self.decision = 0
+
+    def act(self, env):
+        action = super().act(env)
+        scene = env.unwrapped.scene
+        H, W = self.map_shape
+        _, body = _surface(scene, scene.grid.resized(H, W).cell_size)
+        body = body.T[::-1][:H, :W]  # (x, y) rays -> (row from y_max, col from x_min)
+        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        seen = (batch[OBS_MASK][0, 0] > 0.5).numpy()
+        maps = self.policy.last_maps
+        q, sigma = maps["q"][0].numpy(), maps["v_epistemic"][0].clamp_min(0).sqrt().numpy()
+        excluded = self.policy._excluded_mask(1, H, W, "cpu")[0].numpy()
+        sel = self.policy.last_selection
+        rows = []
+        for state in scene.object_states():
+            top = body == state.body_id
+            vis, open_ = top & seen, top & seen & ~excluded
+            rows.append({"class": state.spec.object_class, "top": int(top.sum()), "seen": int(vis.sum()),
+                         "q_seen": float(q[vis].max()) if vis.any() else None,
+                         "q_open": float(q[open_].max()) if open_.any() else None,
+                         "sigma": float(sigma[vis].mean()) if vis.any() else None})
+        self.out.write(json.dumps({"scene_seed": self.scene_seed,
+                                   "decision": self.decision, "no_grasp": bool(sel["no_grasp"][0]),
+                                   "reason": sel["reason"][0], "objects": rows}) + "\n")
+        self.out.flush()
+        self.decision += 1
+        return action
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("checkpoint")
+    p.add_argument("out")
+    p.add_argument("seeds")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    with open(args.out, "w") as out:
+        grasper = LeftBehindGrasper(args.checkpoint, out)
+        for seed in (int(s) for s in args.seeds.split(",")):
+            grasper.scene_seed = seed
+            run_episodes(grasper, default_eval_env(), [seed], progress=False)
+
+
+if __name__ == "__main__":
+    main()

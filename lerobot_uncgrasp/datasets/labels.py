@@ -30,9 +30,12 @@ class LabelConfig:
     # > 0 [m]: Q also falls with the distance d from the centre of the surface under the cup, by
     # 1 / (1 + (d / lever_scale)^2): a lift far out on an object tears it off by the moment of its weight
     # (what the twin's tear-offs are, docs/results/failure_memory). A surface is a connected region of object
-    # cells with no height step above `surface_step` between neighbours. None: the paper's labels.
+    # cells with no height step above `surface_step` [m] and no colour step above `surface_color_step` (of 255,
+    # in any channel) between neighbours: in a pile, heights alone join touching objects into one surface.
+    # None: the paper's labels.
     lever_scale: float | None = None
     surface_step: float = 0.008
+    surface_color_step: float = 30.0
 
     def __post_init__(self):
         if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
@@ -71,18 +74,25 @@ def object_mask(height: torch.Tensor, mask: torch.Tensor, background: torch.Tens
     return valid & (height - reference >= min_height)
 
 
-def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_size: float, step: float) -> torch.Tensor:
+def _largest_neighbour_step(maps: torch.Tensor) -> torch.Tensor:
+    """(B, H, W): the largest absolute difference, over channels and the 4 neighbours, of maps (B, C, H, W)."""
+    H, W = maps.shape[-2:]
+    padded = F.pad(maps, (1, 1, 1, 1), mode="replicate")
+    return torch.stack([(padded[..., 1 + dr:1 + dr + H, 1 + dc:1 + dc + W] - maps).abs().amax(dim=1)
+                        for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]).amax(dim=0)
+
+
+def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_size: float, step: float,
+                            color: torch.Tensor | None = None, color_step: float = 30.0) -> torch.Tensor:
     """(B, 1, H, W) distance [m] from each object cell to the centroid of its surface, inf elsewhere. A surface is
-    a 4-connected region of object cells none of which has a neighbour more than `step` [m] higher or lower: the
-    cells at a step (an object's rim, where two objects touch) separate surfaces and belong to none."""
+    a 4-connected region of object cells none of which has a neighbour more than `step` [m] higher or lower (nor,
+    with color (B, 3, H, W) in 0-255, more than `color_step` apart in a channel): the cells at a step (an
+    object's rim, where two objects touch) separate surfaces and belong to none."""
     from scipy import ndimage
 
-    h = height[:, 0]
-    padded = F.pad(h[:, None], (1, 1, 1, 1), mode="replicate")[:, 0]
-    H, W = h.shape[-2:]
-    neighbours = torch.stack([padded[:, 1 + dr:1 + dr + H, 1 + dc:1 + dc + W]
-                              for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))])
-    flat = (neighbours - h).abs().amax(dim=0) <= step
+    flat = _largest_neighbour_step(height) <= step
+    if color is not None:
+        flat = flat & (_largest_neighbour_step(color.to(height)) <= color_step)
     interior = (objects[:, 0] & flat).cpu().numpy()
     distance = np.full(interior.shape, np.inf, dtype=np.float32)
     rows, cols = np.indices(interior.shape[1:])
@@ -106,8 +116,10 @@ def heuristic_targets(
     cell_size: float,
     background: torch.Tensor | None = None,
     config: LabelConfig | None = None,
+    color: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """Dense targets for a batch: height, mask (B, 1, H, W) and optional empty-bin heights (B or 1, 1, H, W).
+    """Dense targets for a batch: height, mask (B, 1, H, W), optional empty-bin heights (B or 1, 1, H, W) and
+    color (B, 3, H, W) in 0-255 (used by `lever_scale` only).
 
     Returns q (B, H, W) in [0, 1], action (B, 2, H, W) as (alpha, beta), mask (B, H, W) float 0/1
     (the valid cells: off-object cells are defined targets with Q = 0) and objects (B, H, W) bool.
@@ -139,7 +151,8 @@ def heuristic_targets(
         tilt = torch.acos(normals[:, 2:3].clamp(-1.0, 1.0))
         keep = keep & (tilt <= config.max_tilt)
     if config.lever_scale is not None:
-        distance = surface_centre_distance(height, objects, cell_size, config.surface_step)
+        distance = surface_centre_distance(height, objects, cell_size, config.surface_step, color,
+                                           config.surface_color_step)
         q = q / (1.0 + (distance / config.lever_scale) ** 2)
         keep = keep & torch.isfinite(distance)
     q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
@@ -158,7 +171,8 @@ def heuristic_labels(
     height = torch.from_numpy(np.ascontiguousarray(maps.height, dtype=np.float32))[None, None]
     mask = torch.from_numpy(maps.mask.astype(np.float32))[None, None]
     bg = None if background is None else torch.from_numpy(np.asarray(background, dtype=np.float32))[None, None]
-    t = heuristic_targets(height, mask, cell_size, bg, config)
+    color = torch.from_numpy(np.ascontiguousarray(maps.color, dtype=np.float32)).permute(2, 0, 1)[None]
+    t = heuristic_targets(height, mask, cell_size, bg, config, color)
     return GraspLabels(
         q=t["q"][0].numpy().astype(np.float32),
         action=t["action"][0].numpy().astype(np.float32),

@@ -77,14 +77,15 @@ def plot_curves(path: Path, curves: dict[str, list[dict]], title: str = "", refe
     plt.close(fig)
 
 
-def plot_bars(path: Path, results: dict[str, dict], title: str = "") -> None:
-    """results: {method: metrics} -> grouped bars of success and clearing rate with std."""
+def plot_bars(path: Path, results: dict[str, dict], title: str = "", error: str = "std") -> None:
+    """results: {method: metrics} -> grouped bars of success and clearing rate, with the metrics' `{key}_{error}`
+    as error bars ("std", or "ci95" for the 95 % confidence interval's half-width)."""
     methods = list(results)
     x = np.arange(len(methods))
     fig, ax = plt.subplots(figsize=(max(5, 1.3 * len(methods) + 2), 3.8))
     for offset, key, label in ((-0.2, "grasp_success_rate", "grasp success"), (0.2, "clearing_rate", "clearing")):
         y = [results[m][key] for m in methods]
-        e = [results[m].get(f"{key}_std", 0.0) for m in methods]
+        e = [results[m].get(f"{key}_{error}", 0.0) for m in methods]
         ax.bar(x + offset, y, 0.4, yerr=e, capsize=3, label=label)
     ax.set_xticks(x, methods, rotation=20, ha="right", fontsize=8)
     ax.set_ylim(0, 1.05)

@@ -6,7 +6,9 @@ as the policy sees it.
 One JSON line per decision: scene_seed, decision, no_grasp (the policy stopped), reason, and `objects`, one row per
 object in the bin: class, top (the map cells where it is the topmost surface, by the twin's ground truth), seen (those
 with valid depth: the only cells a grasp can aim at), q_seen (the critic's best Q there), q_open (the best Q there
-outside the cells the retry memory excluded; null when none is left) and sigma (the agents' mean spread there).
+outside the cells the retry memory excluded; null when none is left), sigma (the agents' mean spread there) and
+true_depth (the share of its top cells whose height map lies within 5 mm of its true surface: a clear object that the
+depth camera sees through reads the floor under it).
 """
 
 import argparse
@@ -33,8 +35,11 @@ class LeftBehindGrasper(PolicyGrasper):
         action = super().act(env)
         scene = env.unwrapped.scene
         H, W = self.map_shape
-        _, body = _surface(scene, scene.grid.resized(H, W).cell_size)
+        grid = scene.grid.resized(H, W)
+        points, body = _surface(scene, grid.cell_size)
         body = body.T[::-1][:H, :W]  # (x, y) rays -> (row from y_max, col from x_min)
+        true_height = scene.frame.to_base(points.reshape(-1, 3))[:, 2].reshape(points.shape[:2]).T[::-1][:H, :W] - grid.floor_z
+        measured = env.unwrapped.last_maps.height
         batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
         seen = (batch[OBS_MASK][0, 0] > 0.5).numpy()
         maps = self.policy.last_maps
@@ -48,7 +53,8 @@ class LeftBehindGrasper(PolicyGrasper):
             rows.append({"class": state.spec.object_class, "top": int(top.sum()), "seen": int(vis.sum()),
                          "q_seen": float(q[vis].max()) if vis.any() else None,
                          "q_open": float(q[open_].max()) if open_.any() else None,
-                         "sigma": float(sigma[vis].mean()) if vis.any() else None})
+                         "sigma": float(sigma[vis].mean()) if vis.any() else None,
+                         "true_depth": float(np.mean(np.abs(measured[vis] - true_height[vis]) < 0.005)) if vis.any() else 0.0})
         self.out.write(json.dumps({"scene_seed": self.scene_seed,
                                    "decision": self.decision, "no_grasp": bool(sel["no_grasp"][0]),
                                    "reason": sel["reason"][0], "objects": rows}) + "\n")

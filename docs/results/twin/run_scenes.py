@@ -191,19 +191,6 @@ def saved_episodes(out: Path) -> dict[int, object]:
     return {int(p.stem): pickle.loads(p.read_bytes()) for p in Path(out, "episodes").glob("*.pkl")}
 
 
-def pessimistic(policy, k: float) -> None:
-    """Make `policy`'s greedy pick rank by Q - k * sqrt(epistemic V): among near-equal Q, the pixel its agents agree on
-    (the argmax of thousands of noisy estimates favours the ones they overestimate)."""
-    predict = policy._predict
-
-    def lower_bound(batch):
-        maps, internals = predict(batch)
-        maps["q"] = maps["q"] - k * maps["v_epistemic"].clamp_min(0).sqrt()
-        return maps, internals
-
-    policy._predict = lower_bound
-
-
 def refuse_a_learning_time_retry_setting(config, overrides: dict, method: str) -> None:
     """A run that learned with `--policy_override retry_exclusion_radius=0.0` keeps 0 in its checkpoint, and
     evaluating it as saved silently drops the retry memory every other evaluation has (sac s2 and s3 of
@@ -228,7 +215,8 @@ def main():
     p.add_argument("--exclusion_scale", type=float, default=1.0, help="no-repeat discs' radius in cup radii")
     p.add_argument("--policy_overrides", default="{}", help="UncGraspConfig fields as JSON, set on the loaded checkpoint "
                                                              "(e.g. '{\"retry_exclusion_radius\": 0.015}')")
-    p.add_argument("--lcb", type=float, default=0.0, help="rank greedy picks by Q - K * the ensemble's std (pessimism)")
+    p.add_argument("--lcb", type=float, default=0.0,
+                   help="rank greedy picks by Q - K * the ensemble's std (pessimism): the policy's greedy_lcb_ratio")
     args = p.parse_args()
     global EXCLUSION_SCALE
     EXCLUSION_SCALE = args.exclusion_scale
@@ -258,11 +246,11 @@ def main():
             grasper = make_grasper(args.method, "cpu", 0)
         if hasattr(grasper, "policy"):
             overrides = json.loads(args.policy_overrides)
+            if args.lcb:
+                overrides["greedy_lcb_ratio"] = args.lcb
             refuse_a_learning_time_retry_setting(grasper.policy.config, overrides, args.method)
             for name, value in overrides.items():
                 setattr(grasper.policy.config, name, value)
-            if args.lcb:
-                pessimistic(grasper.policy, args.lcb)
         for seed in seeds:
             path = saved / f"{seed}.pkl"
             if path.exists():

@@ -2,6 +2,7 @@
 how the heights in the cup's disc around the pick changed by the next decision.
 
     MUJOCO_GL=egl python docs/results/failure_memory/probe.py CKPT OUT.jsonl 920001,920002,...
+    python docs/results/failure_memory/probe.py --table OUT.jsonl    # the report's table from it
 
 One JSON line per attempt that has a next decision in its episode: scene_seed, attempt, pixel, success, verdict,
 counted (the memory excluded the disc: no height in it moved by retry_min_height_change), max_change [m] (the largest
@@ -60,12 +61,30 @@ class ProbingGrasper(PolicyGrasper):
         self.attempt += 1
 
 
+def table(path: str, drop: float = 0.02) -> None:
+    """Per verdict: the failures, those the "nothing moved" rule saw, those a mean drop under `drop` [m] sees."""
+    rows = [json.loads(line) for line in open(path)]
+    counts = {}
+    for r in rows:
+        c = counts.setdefault(r["verdict"], [0, 0, 0])
+        c[0] += 1
+        c[1] += int(r["counted"])
+        c[2] += int(r["mean_drop"] is not None and r["mean_drop"] < drop)
+    print(f"| verdict | attempts | nothing moved (the memory saw it) | mean drop < {100 * drop:g} cm |")
+    print("| --- | --- | --- | --- |")
+    for verdict, (n, moved, dropped) in sorted(counts.items(), key=lambda kv: -kv[1][0]):
+        print(f"| {verdict} | {n} | {moved} | {dropped} |")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("checkpoint")
-    p.add_argument("out")
-    p.add_argument("seeds")
+    p.add_argument("checkpoint", nargs="?")
+    p.add_argument("out", nargs="?")
+    p.add_argument("seeds", nargs="?")
+    p.add_argument("--table", help="print the table of a probe's output instead")
     args = p.parse_args()
+    if args.table:
+        return table(args.table)
     torch.set_num_threads(1)
     with open(args.out, "w") as out:
         grasper = ProbingGrasper(args.checkpoint, out)

@@ -32,7 +32,8 @@ class LabelConfig:
     # (what the twin's tear-offs are, docs/results/failure_memory). A surface is a connected region of object
     # cells with no height step above `surface_step` [m] and no colour step above `surface_color_step` (of 255,
     # in any channel) between neighbours: in a pile, heights alone join touching objects into one surface.
-    # None: the paper's labels.
+    # Measured worse as a policy: 0.03 / 0.06 m scored 48.3 / 51.0 % against the paper's labels' 53.1 % on the
+    # validation bins, with more tear-offs (docs/results/failure_memory). None: the paper's labels.
     lever_scale: float | None = None
     surface_step: float = 0.008
     surface_color_step: float = 30.0

@@ -86,7 +86,9 @@ class UncGraspConfig(PreTrainedConfig):
     # though something in the disc moved (a block that tore off fell back, a neighbour was pushed). Measured on
     # the offline MV policy's 444 attempts on the 20 validation scenes: "nothing moved" saw 160 of the 227
     # failures; a mean drop under 0.02 m sees 222 of them and 6 of the 217 held grasps, which lower their disc
-    # by 36 mm or more in 90 % of cases (docs/results/failure_memory). 0: only "nothing moved".
+    # by 36 mm or more in 90 % of cases. Measured not to pay: 0.01 / 0.02 m raised success by 2.0 / 2.2 points
+    # and lowered clearing by 1.5 / 1.8 on those scenes, as more episodes end on the stop rule with objects left
+    # (docs/results/failure_memory). 0: only "nothing moved".
     retry_min_drop: float = 0.0
     # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
@@ -112,6 +114,8 @@ class UncGraspConfig(PreTrainedConfig):
     # > 0: a greedy decision ranks the pixels by Q - kappa * sigma, sigma the agents' disagreement (the square
     # root of v_epistemic), instead of by Q: the argmax of an imperfect critic lands where it overestimates
     # most, and the agents disagree most there. Exploring actors ignore it (they add the UCB bonus instead).
+    # Measured not to pay: on the offline MV policy (validation scenes) kappa 0.25 / 0.5 / 1 / 2 changed success by
+    # +1.8 / +0.8 / -2.0 / -1.2 points, each inside the noise (docs/results/failure_memory).
     # 0: argmax Q (the paper's greedy pick).
     greedy_lcb_ratio: float = 0.0
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)

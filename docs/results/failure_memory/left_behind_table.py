@@ -9,7 +9,7 @@ import statistics
 import sys
 from collections import defaultdict
 
-SEEN_THROUGH = 0.5  # an object with less than half its seen top cells within 5 mm of its true surface
+from left_behind import SEEN_THROUGH
 
 
 def kind(o: dict) -> str:

@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, angles_from_normals
+from lerobot_uncgrasp.constants import OBS_COLOR
 from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
 
 
@@ -32,7 +33,7 @@ class LabelConfig:
     # (what the twin's tear-offs are, docs/results/failure_memory). A surface is a connected region of object
     # cells with no height step above `surface_step` [m] and no colour step above `surface_color_step` (of 255,
     # in any channel) between neighbours: in a pile, heights alone join touching objects into one surface.
-    # Measured worse as a policy: 0.03 / 0.06 m scored 48.3 / 51.0 % against the paper's labels' 53.1 % on the
+    # Measured worse as a policy: 0.03 / 0.06 m held 48.3 / 51.0 in 100 grasps against the paper's labels' 53.1 on the
     # validation bins, with more tear-offs (docs/results/failure_memory). None: the paper's labels.
     lever_scale: float | None = None
     surface_step: float = 0.008
@@ -172,7 +173,7 @@ def heuristic_labels(
     height = torch.from_numpy(np.ascontiguousarray(maps.height, dtype=np.float32))[None, None]
     mask = torch.from_numpy(maps.mask.astype(np.float32))[None, None]
     bg = None if background is None else torch.from_numpy(np.asarray(background, dtype=np.float32))[None, None]
-    color = torch.from_numpy(np.ascontiguousarray(maps.color, dtype=np.float32)).permute(2, 0, 1)[None]
+    color = torch.tensor(maps.policy_arrays()[OBS_COLOR], dtype=torch.float32)[None]  # (1, 3, H, W), 0-255
     t = heuristic_targets(height, mask, cell_size, bg, config, color)
     return GraspLabels(
         q=t["q"][0].numpy().astype(np.float32),

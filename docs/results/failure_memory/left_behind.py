@@ -22,7 +22,6 @@ from lerobot_uncgrasp.constants import OBS_MASK
 from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, run_episodes
 from lerobot_uncgrasp.sim.oracle import _surface
 
-
 SEEN_THROUGH = 0.5  # a clear object with less than half its seen top cells within 5 mm of its true surface
 
 

@@ -34,7 +34,14 @@ import torch
 from lerobot_uncgrasp.datasets.labels import LabelConfig
 from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
-from lerobot_uncgrasp.eval.run import LabelsGrasper, OracleGrasper, PolicyGrasper, default_eval_env, make_grasper, run_episodes
+from lerobot_uncgrasp.eval.run import (
+    LabelsGrasper,
+    OracleGrasper,
+    PolicyGrasper,
+    default_eval_env,
+    make_grasper,
+    run_episodes,
+)
 
 HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
 

@@ -120,6 +120,34 @@ def test_transparent_objects_give_invalid_or_behind_depth(scene):
             assert behind.mean() < 0.02
 
 
+def test_the_camera_ablation_sees_clear_objects_and_the_env_config_reaches_it():
+    """`D415DepthModel.see_through=False` (`--env.depth_sees_clear_objects=true`): a clear object gets its surface's
+    depth, as an opaque one does."""
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.sim.camera import D415DepthModel
+    from lerobot_uncgrasp.sim.env import UncGraspBinEnv
+
+    seeing = BinScene(SceneConfig(**{**TINY, "depth_model": D415DepthModel(see_through=False)}))
+    try:
+        clear = box((0.04, 0.04, 0.02), alpha=0.2, rgba=(0.9, 0.9, 0.95))
+        seeing.reset(seed=3, specs=[clear], poses=[(0.4, 0.0, 0.021, *UP)])
+        ideal, bodies = seeing.render_ground_truth()
+        _, depth = seeing.render()
+        px = bodies == seeing.object_states()[0].body_id
+        assert px.sum() > 50
+        assert ((depth[px] > 0) & (np.abs(depth[px] - ideal[px]) < 0.006)).mean() > 0.8
+    finally:
+        seeing.close()
+    kwargs = UncGraspBinEnvConfig(depth_sees_clear_objects=True).gym_kwargs
+    assert kwargs["depth_sees_clear_objects"] is True
+    sizes = {k: TINY[k] for k in ("camera_width", "camera_height", "map_height", "map_width")}
+    env = UncGraspBinEnv(task="hard", num_objects=1, depth_sees_clear_objects=True, **sizes)
+    try:
+        assert env.scene.config.depth_model.see_through is False
+    finally:
+        env.close()
+
+
 def test_depth_noise_grows_with_distance():
     from lerobot_uncgrasp.cell.spec import load_cell
     from lerobot_uncgrasp.sim.camera import D415DepthModel, scale_intrinsics

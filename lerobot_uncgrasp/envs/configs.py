@@ -119,6 +119,9 @@ class UncGraspBinEnvConfig(EnvConfig):
     camera_width: int = 640
     camera_height: int = 480
     cell: str | None = None  # a folder under robots/ or a path; None = franka_suction_cell
+    # An ablation of the twin's camera: true, clear objects get their surface's depth instead of what lies behind
+    # them (the D415's see-through, which costs every policy 13-15 points of success, docs/results/failure_memory).
+    depth_sees_clear_objects: bool = False
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -147,6 +150,7 @@ class UncGraspBinEnvConfig(EnvConfig):
             "map_height": self.map_height, "map_width": self.map_width,
             "camera_width": self.camera_width, "camera_height": self.camera_height,
             "cell": self.cell, "fps": self.fps, "render_mode": "rgb_array",
+            "depth_sees_clear_objects": self.depth_sees_clear_objects,
         }
 
     def get_env_processors(self):

@@ -49,6 +49,9 @@ class D415DepthModel:
     dropout: float = 0.002  # random invalid pixels elsewhere
     transparent_alpha_opaque: float = 0.8  # at or above this alpha a surface behaves as opaque
     transparent_missing: float = 0.55  # share of see-through pixels with no depth (others: what lies behind)
+    # False: an ablation, a camera that sees clear objects as opaque ones (docs/results/failure_memory measured
+    # what the see-through depth costs every policy).
+    see_through: bool = True
 
     def apply(
         self,
@@ -67,7 +70,7 @@ class D415DepthModel:
         z = depth.astype(f32)  # a copy
         invalid = ~np.isfinite(z) | (z <= 0)
         z_edges = z  # the depth field whose discontinuities break stereo matching
-        if behind is not None and alpha is not None:
+        if self.see_through and behind is not None and alpha is not None:
             behind = behind.astype(f32)
             see_through = (alpha < self.transparent_alpha_opaque) & (behind > z + 1e-3)
             # A semi-transparent surface sometimes gives texture to match; a clear one never does.

@@ -13,6 +13,7 @@ import numpy as np
 
 from lerobot_uncgrasp.cell.spec import load_cell
 from lerobot_uncgrasp.envs.configs import BIN_TASKS, grasp_env_spaces, with_grasp_metrics
+from lerobot_uncgrasp.sim.camera import D415DepthModel
 from lerobot_uncgrasp.sim.scene import BinScene, SceneConfig
 
 
@@ -39,6 +40,7 @@ class UncGraspBinEnv(gym.Env):
         render_mode: str | None = "rgb_array",
         cell: str | None = None,
         fps: int = 1,
+        depth_sees_clear_objects: bool = False,
     ):
         if task not in BIN_TASKS:
             raise ValueError(f"Unknown task {task!r}; choose one of {BIN_TASKS}")
@@ -56,7 +58,8 @@ class UncGraspBinEnv(gym.Env):
         cell_spec = load_cell(cell) if cell else load_cell()
         self.scene = BinScene(
             SceneConfig(mode=mode, object_set=task, num_objects=tuple(num_objects), camera_width=camera_width,
-                        camera_height=camera_height, map_height=map_height, map_width=map_width),
+                        camera_height=camera_height, map_height=map_height, map_width=map_width,
+                        depth_model=D415DepthModel(see_through=not depth_sees_clear_objects)),
             cell=cell_spec,
         )
         self.observation_space, self.action_space = grasp_env_spaces(self.scene.grid, cell_spec)

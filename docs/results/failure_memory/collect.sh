@@ -3,10 +3,13 @@
 #   VAL    this report's validation runs: offline_lcb_{0.25,0.5,1.0,2.0}, offline_drop_{0.01,0.02}, labels,
 #          labels_lever_{0.03,0.06}
 #   VAL15  docs/results/retry_area's validation runs (offline_area_0.045: the shipped offline policy as it loads)
-#   REF    this report's held-out oracle_mass_blind; PREV9 docs/results/offline_labels' oracle (910001-910020)
-#   bash docs/results/failure_memory/collect.sh VAL VAL15 REF PREV9
+#   REF    this report's held-out oracle_mass_blind; PREV9 docs/results/offline_labels' oracle and labels_v (910001-910020)
+#   CLEAR  this report's camera ablation (--clear_depth): labels, offline-mv-n3-96x128-mixed,
+#          epistemic-adaptive-mv-n3-96x128, sac_frames_s0; AREA / SHIPPED15 docs/results/retry_area's held-out evaluations
+#          (sac_frames_s0) and of the shipped checkpoints as they load
+#   bash docs/results/failure_memory/collect.sh VAL VAL15 REF PREV9 CLEAR AREA SHIPPED15
 set -e
-VAL=$1; VAL15=$2; REF=$3; PREV9=$4; D=docs/results/failure_memory; PY=.venv/bin/python
+VAL=$1; VAL15=$2; REF=$3; PREV9=$4; CLEAR=$5; AREA=$6; SHIPPED15=$7; D=docs/results/failure_memory; PY=.venv/bin/python
 source docs/results/lib.sh
 {
   echo "# Paired differences (docs/results/online96/paired.py), success and clearing in points"
@@ -20,6 +23,15 @@ source docs/results/lib.sh
   echo
   echo "Held-out scenes 910001-910020:"
   pair "oracle, mass-blind - oracle" $REF/oracle_mass_blind $PREV9/oracle
+  echo
+  echo "The camera ablation (--clear_depth) against the same policy with the D415 model, held-out 910001-910020:"
+  pair "labels" $CLEAR/labels $PREV9/labels_v
+  for n in offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128; do pair "$n" $CLEAR/$n $SHIPPED15/$n; done
+  pair "sac_frames_s0" $CLEAR/sac_frames_s0 $AREA/sac_frames_s0
+  echo
+  echo "Under the ablation:"
+  pair "epistemic adaptive MV - offline MV" $CLEAR/epistemic-adaptive-mv-n3-96x128 $CLEAR/offline-mv-n3-96x128-mixed
+  for n in offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128 sac_frames_s0; do pair "$n - labels" $CLEAR/$n $CLEAR/labels; done
   true
 } > $D/paired.md
 RUNS=("offline MV (shipped)=$VAL15/offline_area_0.045")
@@ -29,3 +41,6 @@ RUNS+=("labels=$VAL/labels" "labels, lever_scale 0.03=$VAL/labels_lever_0.03" "l
 $PY docs/results/twin/make_report.py --runs "${RUNS[@]}" --out $D
 keep_metrics $D $VAL
 mkdir -p $D/metrics/oracle_mass_blind && cp $REF/oracle_mass_blind/metrics.json $D/metrics/oracle_mass_blind/
+for n in labels offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128 sac_frames_s0; do
+  [ -f $CLEAR/$n/metrics.json ] && mkdir -p $D/metrics/clear_depth/$n && cp $CLEAR/$n/metrics.json $D/metrics/clear_depth/$n/
+done

@@ -222,6 +222,9 @@ def main():
     p.add_argument("--exclusion_scale", type=float, default=1.0, help="no-repeat discs' radius in cup radii")
     p.add_argument("--policy_overrides", default="{}", help="UncGraspConfig fields as JSON, set on the loaded checkpoint "
                                                              "(e.g. '{\"retry_exclusion_radius\": 0.015}')")
+    p.add_argument("--clear_depth", action="store_true",
+                   help="an ablation of the camera: the D415 model sees clear objects as opaque ones "
+                        "(--env.depth_sees_clear_objects=true)")
     p.add_argument("--lcb", type=float, default=0.0,
                    help="rank greedy picks by Q - K * the ensemble's std (pessimism): the policy's greedy_lcb_ratio")
     args = p.parse_args()
@@ -229,6 +232,7 @@ def main():
     EXCLUSION_SCALE = args.exclusion_scale
     seeds = [int(s) for s in args.seeds.split(",")]
     env_cfg = default_eval_env()
+    env_cfg.depth_sees_clear_objects = args.clear_depth
     if args.map:
         env_cfg.map_height, env_cfg.map_width = args.map
     saved = args.out / "episodes"

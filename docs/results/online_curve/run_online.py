@@ -36,9 +36,11 @@ def main() -> None:
     ap.add_argument("--ensemble_learner", action="store_true", help="one learner process for the whole ensemble (the default)")
     ap.add_argument("--per_agent_learners", action="store_true", help="one learner process per agent")
     ap.add_argument("--learner_threads", type=int, default=None, help="torch threads per learner process")
+    ap.add_argument("--clear_depth", action="store_true",
+                    help="the camera ablation: the actors' D415 model sees clear objects (--env.depth_sees_clear_objects)")
     args = ap.parse_args()
     env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, max_attempts=25,
-                               map_height=args.map[0], map_width=args.map[1])
+                               map_height=args.map[0], map_width=args.map[1], depth_sees_clear_objects=args.clear_depth)
     mix = dict(offline_dataset_root=args.offline_dataset, offline_fraction=args.offline_fraction) if args.offline_dataset else {}
     mix.update(learner_threads=args.learner_threads)
     if args.ensemble_learner or args.per_agent_learners:

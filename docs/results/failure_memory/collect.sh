@@ -7,9 +7,10 @@
 #   CLEAR  this report's camera ablation (--clear_depth): labels, offline-mv-n3-96x128-mixed,
 #          epistemic-adaptive-mv-n3-96x128, sac_frames_s0; AREA / SHIPPED15 docs/results/retry_area's held-out evaluations
 #          (sac_frames_s0) and of the shipped checkpoints as they load
-#   bash docs/results/failure_memory/collect.sh VAL VAL15 REF PREV9 CLEAR AREA SHIPPED15
+#   ONLINE this report's online run epi_clear_s0 (its evaluations are CLEAR/epi_clear_s0 and CLEAR/epi_clear_s0_d415)
+#   bash docs/results/failure_memory/collect.sh VAL VAL15 REF PREV9 CLEAR AREA SHIPPED15 ONLINE
 set -e
-VAL=$1; VAL15=$2; REF=$3; PREV9=$4; CLEAR=$5; AREA=$6; SHIPPED15=$7; D=docs/results/failure_memory; PY=.venv/bin/python
+VAL=$1; VAL15=$2; REF=$3; PREV9=$4; CLEAR=$5; AREA=$6; SHIPPED15=$7; ONLINE=$8; D=docs/results/failure_memory; PY=.venv/bin/python
 source docs/results/lib.sh
 {
   echo "# Paired differences (docs/results/online96/paired.py), success and clearing in points"
@@ -32,6 +33,12 @@ source docs/results/lib.sh
   echo "Under the ablation:"
   pair "epistemic adaptive MV - offline MV" $CLEAR/epistemic-adaptive-mv-n3-96x128 $CLEAR/offline-mv-n3-96x128-mixed
   for n in offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128 sac_frames_s0; do pair "$n - labels" $CLEAR/$n $CLEAR/labels; done
+  echo
+  echo "Online learning under the ablation (epi_clear_s0):"
+  pair "epi_clear_s0 - offline MV, both under it" $CLEAR/epi_clear_s0 $CLEAR/offline-mv-n3-96x128-mixed
+  pair "epi_clear_s0 - the D415-trained epistemic adaptive MV, both under it" $CLEAR/epi_clear_s0 $CLEAR/epistemic-adaptive-mv-n3-96x128
+  pair "epi_clear_s0 - labels, both under it" $CLEAR/epi_clear_s0 $CLEAR/labels
+  pair "epi_clear_s0 with the D415 model - offline MV with the D415 model" $CLEAR/epi_clear_s0_d415 $SHIPPED15/offline-mv-n3-96x128-mixed
   true
 } > $D/paired.md
 RUNS=("offline MV (shipped)=$VAL15/offline_area_0.045")
@@ -41,6 +48,7 @@ RUNS+=("labels=$VAL/labels" "labels, lever_scale 0.03=$VAL/labels_lever_0.03" "l
 $PY docs/results/twin/make_report.py --runs "${RUNS[@]}" --out $D
 keep_metrics $D $VAL
 mkdir -p $D/metrics/oracle_mass_blind && cp $REF/oracle_mass_blind/metrics.json $D/metrics/oracle_mass_blind/
-for n in labels offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128 sac_frames_s0; do
+keep_runs $D $ONLINE epi_clear_s0
+for n in labels offline-mv-n3-96x128-mixed epistemic-adaptive-mv-n3-96x128 sac_frames_s0 epi_clear_s0 epi_clear_s0_d415; do
   [ -f $CLEAR/$n/metrics.json ] && mkdir -p $D/metrics/clear_depth/$n && cp $CLEAR/$n/metrics.json $D/metrics/clear_depth/$n/
 done

@@ -42,8 +42,9 @@ class LabelConfig:
     def __post_init__(self):
         if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
             raise ValueError(f"Bad label config: {self}")
-        if self.lever_scale is not None and not self.lever_scale > 0 or not self.surface_step > 0:
-            raise ValueError(f"lever_scale must be None or > 0 and surface_step > 0 [m]: {self}")
+        if (self.lever_scale is not None and not self.lever_scale > 0) or not self.surface_step > 0 \
+                or not self.surface_color_step > 0:
+            raise ValueError(f"lever_scale must be None or > 0, surface_step > 0 [m] and surface_color_step > 0: {self}")
 
 
 @dataclass
@@ -85,7 +86,7 @@ def _largest_neighbour_step(maps: torch.Tensor) -> torch.Tensor:
 
 
 def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_size: float, step: float,
-                            color: torch.Tensor | None = None, color_step: float = 30.0) -> torch.Tensor:
+                            color: torch.Tensor | None = None, color_step: float | None = None) -> torch.Tensor:
     """(B, 1, H, W) distance [m] from each object cell to the centroid of its surface, inf elsewhere. A surface is
     a 4-connected region of object cells none of which has a neighbour more than `step` [m] higher or lower (nor,
     with color (B, 3, H, W) in 0-255, more than `color_step` apart in a channel): the cells at a step (an
@@ -173,7 +174,9 @@ def heuristic_labels(
     height = torch.from_numpy(np.ascontiguousarray(maps.height, dtype=np.float32))[None, None]
     mask = torch.from_numpy(maps.mask.astype(np.float32))[None, None]
     bg = None if background is None else torch.from_numpy(np.asarray(background, dtype=np.float32))[None, None]
-    color = torch.tensor(maps.policy_arrays()[OBS_COLOR], dtype=torch.float32)[None]  # (1, 3, H, W), 0-255
+    color = None  # only the lever term reads it
+    if config is not None and config.lever_scale is not None:
+        color = torch.tensor(maps.policy_arrays()[OBS_COLOR], dtype=torch.float32)[None]  # (1, 3, H, W), 0-255
     t = heuristic_targets(height, mask, cell_size, bg, config, color)
     return GraspLabels(
         q=t["q"][0].numpy().astype(np.float32),

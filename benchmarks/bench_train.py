@@ -24,7 +24,10 @@ Cases (one step = forward, backward, gradient clipping, Adam, as lerobot-train a
                                trunk; /old with the loss and actor pass before session 13 (`eager_quantile_huber`:
                                every term a new tensor, and the actor's Q as the mean of all K outputs);
   .../local/ensemble           the N agents' learner steps as one vectorised step (at the full map), against
-                               N one-agent steps; .../blocks1 the same with a 1-block trunk.
+                               N one-agent steps; .../blocks1 the same with a 1-block trunk;
+  <case>/bf16                  with --bf16: the 1-block cases (the shipped trunk) under bf16 autocast, as
+                               `--accelerator.mixed_precision=bf16` (lerobot-train) and `--mixed_precision=bf16`
+                               (uncgrasp-online) run them: against float32, and vectorised against sequential.
 With --dataset_root, the data path of lerobot-train per batch: decoding `batch_size` dataset items
 (`LeRobotDataset.__getitem__`: maps, targets and the camera frames it stores), collating, and the
 policy's preprocessor, in this process (as with --num_workers=0); and the learners' data path
@@ -100,8 +103,9 @@ def use_old_quantile_path(policy) -> None:
     model.critic_q = lambda features, action, detach_weights=False: model.critic(features, action, detach_weights).mean(dim=2)
 
 
-def make_step(batch: dict, channels_last: bool = True, old_quantile_path: bool = False, **config):
-    """A closure running one training step on `batch` with a fresh policy of `config`."""
+def make_step(batch: dict, channels_last: bool = True, old_quantile_path: bool = False, bf16: bool = False, **config):
+    """A closure running one training step on `batch` with a fresh policy of `config` (with `bf16`, its forward
+    pass under bf16 autocast; weights, gradients and Adam stay float32)."""
     from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy
 
     H, W = batch[OBS_HEIGHT].shape[-2:]
@@ -114,7 +118,8 @@ def make_step(batch: dict, channels_last: bool = True, old_quantile_path: bool =
     optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
 
     def step():
-        loss, _ = policy.forward(batch)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss, _ = policy.forward(batch)
         optimizer.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip_norm)
@@ -183,6 +188,7 @@ def main() -> None:
                     help="square dense crops S x S to time against --crop, with the 1-block trunk (dense/crop<S>/blocks1)")
     ap.add_argument("--compare_quantiles", type=int, nargs="*", default=[], metavar="K",
                     help="QR critics with K quantiles to time, each against its old loss and actor pass (dense/qr<K>[/old])")
+    ap.add_argument("--bf16", action="store_true", help="also time the 1-block cases under bf16 autocast (<case>/bf16)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
@@ -228,6 +234,16 @@ def main() -> None:
         cases[f"transition/{H}x{W}/local/blocks{blocks}"] = make_step(t, trunk_blocks=blocks, **learner)
         cases[f"transition/{H}x{W}/local/ensemble/blocks{blocks}"] = make_step(t, channels_last=False, ensemble_size=N,
                                                                                 trunk_blocks=blocks)
+    if args.bf16:  # the four 1-block cases above, each with the same batch and config
+        crop, agent = dict(dense_crop=list(args.crop), trunk_blocks=1), dict(trunk_blocks=1, **learner)
+        twins = {
+            "dense/crop/blocks1": (dense, dict(channels_last=False, ensemble_size=N, **crop)),
+            "dense/crop/agent/blocks1": (dense, dict(ensemble_size=1, bootstrap="none", **crop)),
+            f"transition/{H}x{W}/local/blocks1": (t, agent),
+            f"transition/{H}x{W}/local/ensemble/blocks1": (t, dict(channels_last=False, ensemble_size=N, trunk_blocks=1)),
+        }
+        for name, (batch, config) in twins.items():
+            cases[f"{name}/bf16"] = make_step(batch, bf16=True, **config)
     features = None
     if args.dataset_root:
         data_cases, features = data_path_cases(args.dataset_root, B, H, W)
@@ -270,6 +286,17 @@ def main() -> None:
         f"transition local, 1-block / default trunk at {H}x{W}":
             ratio(f"transition/{H}x{W}/local/blocks1", f"transition/{H}x{W}/local"),
     }
+    if args.bf16:
+        for name in ("dense/crop/blocks1", "dense/crop/agent/blocks1", f"transition/{H}x{W}/local/blocks1",
+                     f"transition/{H}x{W}/local/ensemble/blocks1"):
+            result["ratios_cpu"][f"{name}: bf16 / float32"] = ratio(f"{name}/bf16", name)
+        for kind, ens, agent in (("dense crop", "dense/crop/blocks1", "dense/crop/agent/blocks1"),
+                                 (f"transition local at {H}x{W}", f"transition/{H}x{W}/local/ensemble/blocks1",
+                                  f"transition/{H}x{W}/local/blocks1")):
+            result["ratios_cpu"][f"{kind}, vectorised N = {N} / {N} sequential agents, 1-block trunk, both bf16"] = \
+                ratio(f"{ens}/bf16", f"{agent}/bf16") / N
+            result["ratios_cpu"][f"{kind}, vectorised N = {N} bf16 / {N} sequential agents float32, 1-block trunk"] = \
+                ratio(f"{ens}/bf16", agent) / N
     for size in args.compare_crops:
         result["ratios_cpu"][f"dense crop {size}x{size} / {args.crop[0]}x{args.crop[1]}, 1-block trunk"] = \
             ratio(f"dense/crop{size}/blocks1", "dense/crop/blocks1")

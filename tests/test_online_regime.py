@@ -111,3 +111,25 @@ def test_an_agent_left_out_of_a_sample_by_its_view_does_not_move():
     after = [ens.policy.agent_state_dict(j) for j in range(2)]
     assert all(torch.equal(before[1][k], after[1][k]) for k in before[1])
     assert not all(torch.equal(before[0][k], after[0][k]) for k in before[0])
+
+
+def test_a_bf16_learner_runs_its_forward_under_autocast_and_keeps_float32_weights():
+    cfg = UncGraspConfig(**SMALL, ensemble_size=2)
+    seen = {}
+    learners = {}
+    for mp in ("no", "bf16"):
+        torch.manual_seed(0)
+        learner = learner_module.Learner(0, cfg, None, replay=None, params=None, ensemble=True, mixed_precision=mp)
+        forward = learner.policy.forward
+
+        def recording_forward(batch, _forward=forward, _mp=mp):
+            seen[_mp] = torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
+            return _forward(batch)
+
+        learner.policy.forward = recording_forward
+        learners[mp] = learner.train_step(_transition_batch(4))["loss"]
+        assert all(p.dtype == torch.float32 for p in learner.policy.parameters())
+    assert seen == {"no": False, "bf16": True}
+    assert learners["bf16"] == pytest.approx(learners["no"], rel=2e-2, abs=2e-3)
+    with pytest.raises(ValueError, match="mixed_precision must be one of"):
+        learner_module.Learner(0, cfg, None, replay=None, params=None, mixed_precision="fp16")

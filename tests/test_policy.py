@@ -562,3 +562,36 @@ def test_plugin_discovery_in_a_fresh_process():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip().splitlines()[-1] == "UncGraspConfig UncGraspPolicy qr"
+
+
+def _transition_maps(B=4):
+    batch = random_maps(B)
+    batch[ACTION] = torch.cat([torch.zeros(B, 3), 0.3 * torch.rand(B, 2, generator=torch.Generator().manual_seed(2)) - 0.15], 1)
+    batch[REWARD] = torch.tensor([[1.0], [0.0]] * (B // 2))
+    batch[GRASP_PIXEL] = torch.tensor([[3, 4], [10, 20], [0, 31], [23, 0]][:B])
+    return batch
+
+
+@pytest.mark.parametrize("critic", ["mv", "qr"])
+@pytest.mark.parametrize("data", ["dense", "transitions"])
+def test_a_bf16_autocast_step_has_the_float32_loss_and_gradients_within_bf16_rounding(critic, data):
+    """The numerics check of `--accelerator.mixed_precision=bf16` / `--mixed_precision=bf16`: the same
+    step under CPU bf16 autocast gives the float32 loss and gradients to bf16's rounding (8 bits of
+    mantissa), not some other objective; weights and gradients stay float32."""
+    policy = make_policy(critic=critic, num_quantiles=5).train()
+    batch = dense_batch(B=2) if data == "dense" else _transition_maps()
+    results = {}
+    for amp in (False, True):
+        policy.zero_grad()
+        torch.manual_seed(0)  # the same augmentation and dense crop in both
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp):
+            loss, _ = policy.forward(dict(batch))
+        loss.backward()
+        grads = torch.cat([p.grad.flatten() for p in policy.parameters() if p.grad is not None])
+        assert loss.dtype == grads.dtype == torch.float32
+        results[amp] = (float(loss.detach()), grads)
+    (loss32, grad32), (loss16, grad16) = results[False], results[True]
+    assert loss16 == pytest.approx(loss32, rel=2e-2, abs=2e-3)
+    assert torch.nn.functional.cosine_similarity(grad16, grad32, dim=0) > 0.999
+    assert (grad16 - grad32).norm() < 0.05 * grad32.norm()
+    assert not torch.equal(grad16, grad32)  # it did run in bf16

@@ -21,6 +21,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_uncgrasp.cli import policy_config_from_path
+from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS
 from lerobot_uncgrasp.registry import register_all
 
 register_all()  # the "uncgrasp" policy and the "uncgrasp_bin" env must be known before parsing
@@ -78,6 +79,10 @@ class OnlineConfig:
     # Threads of each learner process (default: torch_threads). The one ensemble learner may take the
     # cores that N per-agent learners would, while the actor mostly waits for it.
     learner_threads: int | None = None
+    # The learners' forward pass: "no" (float32) or "bf16" (autocast; weights, gradients and Adam stay
+    # float32), the values of lerobot-train's --accelerator.mixed_precision. On a CPU with AMX the
+    # ensemble's learner step costs about 0.7x (docs/results/speed/report.md); without it bf16 may be slower.
+    mixed_precision: str = "no"
     # Extra Ray resources the learners / actors require, to pin them to nodes of a cluster
     # (e.g. {"learner_node": 0.01} with a node started with --resources='{"learner_node": 1}').
     learner_resources: dict[str, float] = field(default_factory=dict)
@@ -130,6 +135,8 @@ class OnlineConfig:
                 f"The env serves {env_maps[0]}x{env_maps[1]} maps, the policy reads {policy_maps[0]}x{policy_maps[1]}: "
                 f"give --env.map_height={policy_maps[0]} --env.map_width={policy_maps[1]}"
             )
+        if self.mixed_precision not in MIXED_PRECISIONS:
+            raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {self.mixed_precision!r}")
         if self.learner_threads is not None and self.learner_threads < 1:
             raise ValueError(f"learner_threads must be at least 1 (or unset), got {self.learner_threads}")
         for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus",

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 import torch
+from lerobot.utils.device_utils import get_autocast_context
 
 from lerobot_uncgrasp.constants import OBS_COLOR
 from lerobot_uncgrasp.online.policies import build_agent, build_ensemble, cpu_state, make_processors
@@ -27,6 +29,7 @@ logger = logging.getLogger(__name__)
 # Added to the run's seed for the agents' views of the pretraining frames, so that an agent's view of
 # frame i is not its view of the replay's transition i.
 OFFLINE_VIEW_SEED = 1_000_003
+MIXED_PRECISIONS = ("no", "bf16")
 
 
 def offline_sampling_probabilities(num_frames: int, agent: int, kind: str, seed: int, prob: float = 0.5) -> np.ndarray:
@@ -110,6 +113,7 @@ class Learner:
         torch_threads: int = 1,
         seed: int = 0,
         ensemble: bool = False,
+        mixed_precision: str = "no",
     ):
         """One agent (`agent`), or with `ensemble` every agent (`agent` is then ignored, and
         `optimizer_state_path` is the folder holding `learner_<j>` for each)."""
@@ -122,6 +126,9 @@ class Learner:
         self.agent = -1 if self.ensemble else int(agent)
         self.batch_size, self.sync_every, self.checkpoint_every = batch_size, sync_every, checkpoint_every
         self.device = device
+        if mixed_precision not in MIXED_PRECISIONS:
+            raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {mixed_precision!r}")
+        self.mixed_precision = mixed_precision
         self.restarted = False
         full = build_ensemble(policy_cfg, init_path, device="cpu")
         self.policy = full.to(device) if self.ensemble else build_agent(policy_cfg, full, agent, device=device)
@@ -197,6 +204,13 @@ class Learner:
             batch[BOOTSTRAP_WEIGHTS] = self.offline_w[idx]
         return batch
 
+    def autocast(self):
+        """The forward pass's precision: bf16 autocast under `mixed_precision="bf16"` (weights, gradients and
+        the optimizer stay float32), as lerobot-train's `--accelerator.mixed_precision=bf16` runs it."""
+        if self.mixed_precision == "bf16":
+            return get_autocast_context(torch.device(self.device).type, torch.bfloat16)
+        return nullcontext()
+
     def train_step(self, batch: dict) -> dict:
         t0 = time.perf_counter()
         self.policy.train()
@@ -207,7 +221,8 @@ class Learner:
         batch = {k: v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
         t1 = time.perf_counter()
         self.data_s += t1 - t0
-        loss, info = self.policy.forward(batch)
+        with self.autocast():
+            loss, info = self.policy.forward(batch)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.grad_clip > 0:

@@ -201,6 +201,7 @@ def run_online(cfg: OnlineConfig) -> dict:
                     device=device,
                     torch_threads=cfg.learner_threads or cfg.torch_threads,
                     seed=cfg.seed,
+                    mixed_precision=cfg.mixed_precision,
                 )
                 learner_runs[learners[key].run.remote(cfg.online_steps)] = key
         live_view = None

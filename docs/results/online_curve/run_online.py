@@ -38,11 +38,12 @@ def main() -> None:
     ap.add_argument("--learner_threads", type=int, default=None, help="torch threads per learner process")
     ap.add_argument("--clear_depth", action="store_true",
                     help="the camera ablation: the actors' D415 model sees clear objects (--env.depth_sees_clear_objects)")
+    ap.add_argument("--mixed_precision", default="no", choices=["no", "bf16"], help="the learners' forward pass")
     args = ap.parse_args()
     env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, max_attempts=25,
                                map_height=args.map[0], map_width=args.map[1], depth_sees_clear_objects=args.clear_depth)
     mix = dict(offline_dataset_root=args.offline_dataset, offline_fraction=args.offline_fraction) if args.offline_dataset else {}
-    mix.update(learner_threads=args.learner_threads)
+    mix.update(learner_threads=args.learner_threads, mixed_precision=args.mixed_precision)
     if args.ensemble_learner or args.per_agent_learners:
         mix["ensemble_learner"] = not args.per_agent_learners
     summary = run_online_strategy(args.out, args.checkpoint, env, args.exploration, args.uncertainty, args.schedule,

@@ -10,6 +10,7 @@ from lerobot_uncgrasp.datasets.labels import (
     best_label_grasp,
     heuristic_labels,
     heuristic_targets,
+    rim_geometry,
     surface_centre_distance,
 )
 from lerobot_uncgrasp.perception import TopDownMaps
@@ -154,6 +155,36 @@ def test_empty_scene_has_no_positive_target():
     assert labels.q.max() == 0 and not labels.objects.any()
     action, pixel = best_label_grasp(labels, maps, GRID)
     assert pixel == (GRID.height // 2, GRID.width // 2) and action[3] == action[4] == 0
+
+
+def test_the_rim_check_zeroes_cells_whose_cup_overhangs_an_edge_or_lands_on_a_step_and_keeps_a_tops_middle():
+    """`rim_max_drop` / `rim_max_planarity`: the twin's seal test on the height map, at 96 x 128 (3.125 mm cells: the
+    rim points lie 5 cells out). Around the middle of a 25 x 30 cell box top, 40 mm high, every rim point is on the
+    top: kept, with the paper's Q. Within a cup radius of its edge, rim points read the floor 40 mm below: zero,
+    where the paper's labels still rate cells above 0. A 6 mm step across a second box is within the cup's reach,
+    but no lip seals across it: the planarity check zeroes the cells whose rim straddles it."""
+    cell = 0.003125
+    height = np.zeros((96, 128), np.float32)
+    height[30:55, 10:40] = 0.04
+    height[30:60, 60:90] = 0.03
+    height[30:60, 75:90] += 0.006  # the step at column 75
+    maps = _maps(height)
+    paper = heuristic_labels(maps, cell)
+    checked = heuristic_labels(maps, cell, config=LabelConfig(rim_max_drop=0.013, rim_max_planarity=0.0026))
+    assert checked.q[42, 25] == pytest.approx(paper.q[42, 25]) and checked.q[42, 25] > 0.9
+    overhang = (paper.q[42, :40] > 0) & (checked.q[42, :40] == 0)
+    assert overhang[35:40].any() and not overhang[15:35].any()  # only within a cup radius of the edge at column 39
+    assert checked.q[45, 76] == 0 and checked.q[45, 83] > 0.5  # across the step / on the upper level, 8 cells on
+    assert heuristic_labels(maps, cell, config=LabelConfig(rim_max_drop=0.013)).q[45, 76] > 0  # the drop alone passes it
+    assert (checked.q <= paper.q + 1e-6).all()  # the check only ever removes cells
+    t = torch.from_numpy(height)[None, None]
+    valid = torch.ones_like(t)
+    valid[..., 47, 25] = 0  # a rim point without depth: no seal is known there
+    drop, planarity = rim_geometry(t, valid, 0.015 / cell, 16)
+    assert torch.isinf(drop[0, 0, 42, 25]) and torch.isinf(planarity[0, 0, 42, 25])
+    assert torch.isinf(drop[0, 0, 0, 0])  # its rim leaves the map
+    with pytest.raises(ValueError, match="rim_max_drop"):
+        LabelConfig(rim_max_drop=0.0)
 
 
 def test_bad_config_and_shapes_fail():

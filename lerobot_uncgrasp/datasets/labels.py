@@ -38,6 +38,16 @@ class LabelConfig:
     lever_scale: float | None = None
     surface_step: float = 0.008
     surface_color_step: float = 30.0
+    # The twin's seal test (sim/suction.py) on the height map, at `rim_points` points of the cup's rim around the
+    # cell, the approach taken straight down: Q = 0 where a rim point lies more than `rim_max_drop` [m] below the
+    # highest of them and the centre (the lip overhangs an edge: the cell's cup reaches 13 mm, 0.65 of its 20 mm
+    # bellows), where one has no valid depth or lies off the map, or where the rim points lie farther than
+    # `rim_max_planarity` [m] from their best-fit plane (the lip cannot stretch; the twin tolerates 2.6 mm).
+    # The paper's labels see neither: a disc half on a block's top and half on the floor has upright normals on both.
+    # None: no such check.
+    rim_max_drop: float | None = None
+    rim_max_planarity: float | None = None
+    rim_points: int = 16
 
     def __post_init__(self):
         if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
@@ -45,6 +55,11 @@ class LabelConfig:
         if (self.lever_scale is not None and not self.lever_scale > 0) or not self.surface_step > 0 \
                 or not self.surface_color_step > 0:
             raise ValueError(f"lever_scale must be None or > 0, surface_step > 0 [m] and surface_color_step > 0: {self}")
+        for name in ("rim_max_drop", "rim_max_planarity"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be None or > 0 [m], got {getattr(self, name)}")
+        if self.rim_points < 3:
+            raise ValueError(f"rim_points must be at least 3, got {self.rim_points}")
 
 
 @dataclass
@@ -113,6 +128,31 @@ def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_si
     return torch.from_numpy(distance).to(height)[:, None]
 
 
+def rim_geometry(height: torch.Tensor, valid: torch.Tensor, radius_cells: float, points: int
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """What the cup's lip meets around each cell, from heights and validity (B, 1, H, W): the largest drop [m] of
+    a rim point below the highest of the rim points and the centre, and the rim points' largest distance [m] from
+    their least-squares plane; both (B, 1, H, W), inf where a rim point has no valid depth or lies off the map.
+    The rim points are the `points` cells nearest a circle of `radius_cells` around the cell."""
+    angles = torch.arange(points, dtype=torch.float64) * (2 * math.pi / points)
+    offsets = torch.stack([torch.sin(angles), torch.cos(angles)], 1).mul(radius_cells).round().long()  # (P, 2) rows, cols
+    pad = int(offsets.abs().max())
+    H, W = height.shape[-2:]
+    known = torch.where(valid > 0.5, height, torch.full_like(height, math.nan))
+    padded = F.pad(known, (pad, pad, pad, pad), value=math.nan)
+    rim = torch.cat([padded[..., pad + dr:pad + dr + H, pad + dc:pad + dc + W] for dr, dc in offsets.tolist()], 1)
+    top = torch.maximum(rim.amax(dim=1, keepdim=True), known)
+    drop = top - rim.amin(dim=1, keepdim=True)
+    # The offsets are fixed, so the plane h = a + b * dr + c * dc is a projection: residual = rim - rim @ P.
+    design = torch.cat([torch.ones(points, 1, dtype=torch.float64), offsets.double()], 1)  # (P, 3)
+    hat = (design @ torch.linalg.pinv(design)).to(height)  # (P, P)
+    residual = rim - torch.einsum("pq,bqhw->bphw", hat, rim)
+    planarity = residual.abs().amax(dim=1, keepdim=True)
+    unknown = torch.isnan(rim).any(dim=1, keepdim=True) | torch.isnan(known)
+    inf = torch.full_like(drop, math.inf)
+    return torch.where(unknown, inf, drop), torch.where(unknown, inf, planarity)
+
+
 def heuristic_targets(
     height: torch.Tensor,
     mask: torch.Tensor,
@@ -130,7 +170,8 @@ def heuristic_targets(
     valid cells of a cup-sized disc, f the fraction of that disc with valid depth (a cup over holes
     is a gamble), and Q = 0 off objects, at invalid cells and beyond `max_tilt`. With `lever_scale`, Q is
     also divided by 1 + (d / lever_scale)^2, d the distance to the centre of the cell's surface
-    (`surface_centre_distance`), and is 0 on the step cells between surfaces.
+    (`surface_centre_distance`), and is 0 on the step cells between surfaces. With `rim_max_drop` /
+    `rim_max_planarity`, Q = 0 where the cup's rim would not seal (`rim_geometry`).
     """
     config = config or LabelConfig()
     if height.ndim != 4 or height.shape[1] != 1 or mask.shape != height.shape:
@@ -158,6 +199,12 @@ def heuristic_targets(
                                            config.surface_color_step)
         q = q / (1.0 + (distance / config.lever_scale) ** 2)
         keep = keep & torch.isfinite(distance)
+    if config.rim_max_drop is not None or config.rim_max_planarity is not None:
+        drop, planarity = rim_geometry(height, valid, config.cup_diameter / 2 / cell_size, config.rim_points)
+        if config.rim_max_drop is not None:
+            keep = keep & (drop <= config.rim_max_drop)
+        if config.rim_max_planarity is not None:
+            keep = keep & (planarity <= config.rim_max_planarity)
     q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
     return {
         "q": q[:, 0],

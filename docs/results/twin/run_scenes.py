@@ -8,6 +8,8 @@
     .venv/bin/python docs/results/twin/run_scenes.py labels-pixel+policy-tilt=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     # the labels, but a random cell among those they rate at least 0.95 of their best:
     .venv/bin/python docs/results/twin/run_scenes.py labels-near=0.95 OUT
+    # the labels with LabelConfig fields (here the rim seal check):
+    .venv/bin/python docs/results/twin/run_scenes.py labels-with='{"rim_max_drop": 0.013}' OUT
     # the checkpoint, never repeating a grasp at a pixel where one failed in the episode:
     .venv/bin/python docs/results/twin/run_scenes.py no-repeat=pretrained/offline-mv-n3-48x64 OUT --map 48 64
     # ... nor within a cup radius of one, and the labels likewise:
@@ -249,6 +251,8 @@ def main():
             grasper = LabelsNearBestGrasper(float(path))
         elif kind == "labels-lever":  # the heuristic labels with LabelConfig.lever_scale = the given metres
             grasper = LabelsGrasper(LabelConfig(lever_scale=float(path)))
+        elif kind == "labels-with":  # the heuristic labels with LabelConfig fields from JSON: labels-with={"rim_max_drop": 0.013}
+            grasper = LabelsGrasper(LabelConfig(**json.loads(path)))
         elif kind == "oracle-mass-blind":
             grasper = MassBlindOracleGrasper()
         elif kind in HYBRIDS:

@@ -120,6 +120,7 @@ def test_online_config_rejects_contradictions(tmp_path):
     OnlineConfig(**good).validate()
     for bad, match in [({"train_ratio": 0}, "train_ratio"), ({"offline_fraction": 0.5}, "offline_dataset"),
                        ({"output_dir": None}, "output_dir"), ({"collect_grasps": 0}, "collect_grasps"),
+                       ({"mixed_precision": "fp16"}, "mixed_precision must be one of"),
                        ({"env": UncGraspBinEnvConfig(map_height=48, map_width=64)}, "--env.map_height=96")]:
         with pytest.raises(ValueError, match=match):
             OnlineConfig(**{**good, **bad}).validate()

@@ -21,7 +21,6 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_uncgrasp.cli import policy_config_from_path
-from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS
 from lerobot_uncgrasp.registry import register_all
 
 register_all()  # the "uncgrasp" policy and the "uncgrasp_bin" env must be known before parsing
@@ -135,6 +134,8 @@ class OnlineConfig:
                 f"The env serves {env_maps[0]}x{env_maps[1]} maps, the policy reads {policy_maps[0]}x{policy_maps[1]}: "
                 f"give --env.map_height={policy_maps[0]} --env.map_width={policy_maps[1]}"
             )
+        from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS  # torch and the policy: not for --help
+
         if self.mixed_precision not in MIXED_PRECISIONS:
             raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {self.mixed_precision!r}")
         if self.learner_threads is not None and self.learner_threads < 1:

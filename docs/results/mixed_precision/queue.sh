@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The 60 held-out hard scenes (910001-910060) for the online runs of this report, with both greedy rules, as
 # docs/results/held_out_60 evaluated every policy there; two at a time, each skipped once it has its metrics.json.
-#   bash docs/results/mixed_precision/queue.sh RUNS OUT   (RUNS holds run_online.py's epi_fp32_s0, epi_bf16_s0 and
-#                                                          epi_bf16_6000_s1)
+#   bash docs/results/mixed_precision/queue.sh RUNS OUT   (RUNS holds run_online.py's epi_fp32_s0, epi_bf16_s0,
+#                                                          epi_bf16_6000_s1 and epi_bf16_6000_s2)
 cd "$(dirname "$0")/../../.."
 export MUJOCO_GL=egl OMP_NUM_THREADS=1
 R=${1:?usage: queue.sh RUNS OUT}; OUT=${2:?}
@@ -14,6 +14,8 @@ jobs=(
 "epi_bf16_6000_s1_003000|$R/epi_bf16_6000_s1/checkpoints/003000"
 "epi_bf16_6000_s1_006000|$R/epi_bf16_6000_s1/checkpoints/006000"
 "epi_bf16_6000_s1_004500|$R/epi_bf16_6000_s1/checkpoints/004500"
+"epi_bf16_6000_s2_006000|$R/epi_bf16_6000_s2/checkpoints/006000"
+"epi_bf16_6000_s2_003000|$R/epi_bf16_6000_s2/checkpoints/003000"
 )
 run_one() {
   IFS='|' read -r name checkpoint <<< "$1"

@@ -244,6 +244,7 @@ def main() -> None:
         }
         for name, (batch, config) in twins.items():
             cases[f"{name}/bf16"] = make_step(batch, bf16=True, **config)
+        bf16_twins = list(twins)
     features = None
     if args.dataset_root:
         data_cases, features = data_path_cases(args.dataset_root, B, H, W)
@@ -287,8 +288,7 @@ def main() -> None:
             ratio(f"transition/{H}x{W}/local/blocks1", f"transition/{H}x{W}/local"),
     }
     if args.bf16:
-        for name in ("dense/crop/blocks1", "dense/crop/agent/blocks1", f"transition/{H}x{W}/local/blocks1",
-                     f"transition/{H}x{W}/local/ensemble/blocks1"):
+        for name in bf16_twins:
             result["ratios_cpu"][f"{name}: bf16 / float32"] = ratio(f"{name}/bf16", name)
         for kind, ens, agent in (("dense crop", "dense/crop/blocks1", "dense/crop/agent/blocks1"),
                                  (f"transition local at {H}x{W}", f"transition/{H}x{W}/local/ensemble/blocks1",

@@ -134,10 +134,9 @@ class OnlineConfig:
                 f"The env serves {env_maps[0]}x{env_maps[1]} maps, the policy reads {policy_maps[0]}x{policy_maps[1]}: "
                 f"give --env.map_height={policy_maps[0]} --env.map_width={policy_maps[1]}"
             )
-        from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS  # torch and the policy: not for --help
+        from lerobot_uncgrasp.online.learner import checked_mixed_precision  # torch and the policy: not for --help
 
-        if self.mixed_precision not in MIXED_PRECISIONS:
-            raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {self.mixed_precision!r}")
+        checked_mixed_precision(self.mixed_precision)  # here, before Ray starts, not inside the learner's actor
         if self.learner_threads is not None and self.learner_threads < 1:
             raise ValueError(f"learner_threads must be at least 1 (or unset), got {self.learner_threads}")
         for name in ("online_steps", "batch_size", "sync_every", "checkpoint_every", "num_actors", "num_cpus",

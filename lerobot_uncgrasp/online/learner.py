@@ -32,6 +32,13 @@ OFFLINE_VIEW_SEED = 1_000_003
 MIXED_PRECISIONS = ("no", "bf16")
 
 
+def checked_mixed_precision(value: str) -> str:
+    """`value` if it names a learner precision (MIXED_PRECISIONS), else a ValueError that lists them."""
+    if value not in MIXED_PRECISIONS:
+        raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {value!r}")
+    return value
+
+
 def offline_sampling_probabilities(num_frames: int, agent: int, kind: str, seed: int, prob: float = 0.5) -> np.ndarray:
     """How often agent `agent` draws each pretraining frame: its bootstrap view of them (the policy's
     `bootstrap` / `bootstrap_prob`, as the replay's transitions), normalised. Without it every agent
@@ -126,9 +133,7 @@ class Learner:
         self.agent = -1 if self.ensemble else int(agent)
         self.batch_size, self.sync_every, self.checkpoint_every = batch_size, sync_every, checkpoint_every
         self.device = device
-        if mixed_precision not in MIXED_PRECISIONS:
-            raise ValueError(f"mixed_precision must be one of {MIXED_PRECISIONS}, got {mixed_precision!r}")
-        self.mixed_precision = mixed_precision
+        self.mixed_precision = checked_mixed_precision(mixed_precision)
         self.restarted = False
         full = build_ensemble(policy_cfg, init_path, device="cpu")
         self.policy = full.to(device) if self.ensemble else build_agent(policy_cfg, full, agent, device=device)

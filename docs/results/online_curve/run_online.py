@@ -15,6 +15,7 @@ from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
 from lerobot_uncgrasp.eval.pipeline import run_online_strategy
+from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS
 
 
 def main() -> None:
@@ -38,7 +39,7 @@ def main() -> None:
     ap.add_argument("--learner_threads", type=int, default=None, help="torch threads per learner process")
     ap.add_argument("--clear_depth", action="store_true",
                     help="the camera ablation: the actors' D415 model sees clear objects (--env.depth_sees_clear_objects)")
-    ap.add_argument("--mixed_precision", default="no", choices=["no", "bf16"], help="the learners' forward pass")
+    ap.add_argument("--mixed_precision", default="no", choices=MIXED_PRECISIONS, help="the learners' forward pass")
     args = ap.parse_args()
     env = UncGraspBinEnvConfig(task="hard", num_objects=10, max_num_objects=17, max_attempts=25,
                                map_height=args.map[0], map_width=args.map[1], depth_sees_clear_objects=args.clear_depth)

@@ -122,10 +122,14 @@ class PolicyGrasper:
         self.map_shape = (self.policy.config.map_height, self.policy.config.map_width)
         self.diagnostics: list[dict[str, float]] = []  # one row per grasp sent (`selection_diagnostics`)
 
+    def observation(self, env) -> dict[str, torch.Tensor]:
+        """The env's last maps as the policy reads them: a preprocessed batch of one."""
+        return self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+
     def act(self, env) -> np.ndarray | None:
         from lerobot_uncgrasp.policy.uncertainty import diagnostics_row
 
-        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        batch = self.observation(env)
         with torch.no_grad():
             action = self.policy.select_action(batch, explore=False)
         if bool(self.policy.last_selection["no_grasp"][0]):
@@ -147,7 +151,7 @@ class PolicyGrasper:
         self.policy.exclude_pixel(self.policy.last_selection["pixel"][0])
 
     def maps(self, env) -> tuple[dict[str, np.ndarray], tuple[int, int] | None]:
-        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        batch = self.observation(env)
         with torch.no_grad():
             maps = self.policy.predict_maps(batch)
             self.policy.select_action(batch, explore=False)

@@ -37,7 +37,7 @@ class LeftBehindGrasper(PolicyGrasper):
     def act(self, env):
         action = super().act(env)
         H, W = self.map_shape
-        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        batch = self.observation(env)
         seen = (batch[OBS_MASK][0, 0] > 0.5).numpy()
         maps = self.policy.last_maps
         q, sigma = maps["q"][0].numpy(), maps["v_epistemic"][0].clamp_min(0).sqrt().numpy()

@@ -30,7 +30,7 @@ class ProbingGrasper(PolicyGrasper):
         self.pending, self.attempt = None, 0
 
     def act(self, env):
-        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        batch = self.observation(env)
         height, mask = batch[OBS_HEIGHT][:, 0], batch[OBS_MASK][:, 0] > 0.5
         if self.pending is not None:
             row = self.pending

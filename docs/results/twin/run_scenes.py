@@ -15,6 +15,8 @@
     # ... nor within a cup radius of one, and the labels likewise:
     .venv/bin/python docs/results/twin/run_scenes.py no-repeat-disc=pretrained/offline-mv-n3-96x128-mixed OUT
     .venv/bin/python docs/results/twin/run_scenes.py labels-no-repeat-disc OUT
+    # the checkpoint on maps whose color is flattened to its mean per channel (geometry and validity only):
+    .venv/bin/python docs/results/twin/run_scenes.py color-blind=pretrained/offline-mv-n3-96x128-mixed OUT
 
 Runs `eval.run.run_episodes` with `default_eval_env()` (17 hard objects, 25 attempts, 640x480,
 96x128) and `make_grasper(method)` on each seed (default 910001-910020) that has no saved episode
@@ -186,7 +188,7 @@ class HybridGrasper(PolicyGrasper):
         if labels.q.max() <= 0:
             return None
         action, (r, c) = best_label_grasp(labels, maps, grid)
-        batch = self.preprocessor(env.unwrapped.last_maps.to_policy_batch())
+        batch = self.observation(env)
         with torch.no_grad():
             tilt = self.policy.predict_maps(batch)["action_map"][0, :, r, c]
         action[3:5] = tilt.cpu().numpy()
@@ -194,6 +196,19 @@ class HybridGrasper(PolicyGrasper):
 
     def refused(self):
         pass  # the labels half has no memory of refusals; the labels policy has none either
+
+
+class ColorBlindGrasper(PolicyGrasper):
+    """The checkpoint on maps whose color is flattened to its mean per channel: what the policy grasps from geometry
+    and validity alone (which cue lets it grasp the clear objects whose depth reads the floor)."""
+
+    def observation(self, env):
+        from lerobot_uncgrasp.constants import OBS_COLOR
+
+        batch = super().observation(env)
+        color = batch[OBS_COLOR]
+        batch[OBS_COLOR] = color.mean(dim=(-2, -1), keepdim=True).expand_as(color).clone()
+        return batch
 
 
 def saved_episodes(out: Path) -> dict[int, object]:
@@ -223,7 +238,7 @@ def refuse_a_learning_time_retry_setting(config, overrides: dict, method: str) -
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("method", help="oracle | oracle-mass-blind | labels | random | a checkpoint | no-repeat=checkpoint | HYBRID=checkpoint, "
+    p.add_argument("method", help="oracle | oracle-mass-blind | labels | random | a checkpoint | no-repeat=checkpoint | color-blind=checkpoint | HYBRID=checkpoint, "
                                   "HYBRID one of " + ", ".join(HYBRIDS))
     p.add_argument("out", type=Path)
     p.add_argument("seeds", nargs="?", default=",".join(str(s) for s in range(910001, 910021)))
@@ -261,6 +276,8 @@ def main():
             grasper = LabelsGrasper(LabelConfig(lever_scale=float(path)))
         elif kind == "labels-with":  # the heuristic labels with LabelConfig fields from JSON: labels-with={"rim_max_drop": 0.013}
             grasper = LabelsGrasper(LabelConfig(**json.loads(path)))
+        elif kind == "color-blind":
+            grasper = ColorBlindGrasper(path)
         elif kind == "oracle-mass-blind":
             grasper = MassBlindOracleGrasper()
         elif kind in HYBRIDS:

@@ -3,7 +3,10 @@
     .venv/bin/python docs/results/online96/pool.py OUT EVAL_DIR [EVAL_DIR ...]
 
 Each EVAL_DIR is a `docs/results/twin/run_scenes.py` output (episodes/*.pkl); OUT gets metrics.json from
-`eval.metrics.aggregate` over all their episodes together, as if one evaluation had run them.
+`eval.metrics.aggregate` over all their episodes together, as if one evaluation had run them. When an EVAL_DIR
+holds only its metrics.json (as the reports keep them under docs/results/*/metrics/), the pool is made of the
+scenes' rows: success and clearing over runs x scenes and the counts, and per class the summed counts with their
+pooled rates (no per-class interval: the rows do not say which class each attempt was aimed at).
 """
 
 from __future__ import annotations
@@ -15,12 +18,37 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
 from run_scenes import saved_episodes  # noqa: E402
 
-from lerobot_uncgrasp.eval.metrics import aggregate  # noqa: E402
+from lerobot_uncgrasp.eval.metrics import aggregate, ci95  # noqa: E402
+
+COUNTS = ("attempts", "successes", "objects_total", "objects_removed", "refused", "errors")
+
+
+def pool_rows(folders: tuple[str, ...], rows: list) -> dict:
+    """metrics.json's overall numbers from per-scene rows, and per class the summed counts of each folder's metrics."""
+    out = {}
+    for name in ("grasp_success_rate", "clearing_rate"):
+        values = [getattr(r, name) for r in rows]
+        out[name], out[f"{name}_ci95"] = sum(values) / len(values), ci95(values)
+    out.update({k: sum(getattr(r, k) for r in rows) for k in COUNTS}, episodes=len(rows))
+    out["pooled_grasp_success_rate"] = out["successes"] / out["attempts"] if out["attempts"] else 0.0
+    per_class: dict[str, dict] = {}
+    for folder in folders:
+        for cls, m in json.loads((Path(folder) / "metrics.json").read_text()).get("per_class", {}).items():
+            pooled = per_class.setdefault(cls, dict.fromkeys(("attempts", "successes", "objects_total", "objects_removed"), 0))
+            for k in pooled:
+                pooled[k] += m[k]
+    for m in per_class.values():
+        m["pooled_grasp_success_rate"] = m["successes"] / m["attempts"] if m["attempts"] else float("nan")
+        m["pooled_clearing_rate"] = m["objects_removed"] / m["objects_total"] if m["objects_total"] else float("nan")
+        m.update(grasp_success_rate=m["pooled_grasp_success_rate"], clearing_rate=m["pooled_clearing_rate"],
+                 grasp_success_rate_ci95=float("nan"), clearing_rate_ci95=float("nan"))
+    return {**out, "per_class": per_class, "per_episode": [vars(r) for r in rows]}
 
 
 def main(out: str, *folders: str) -> None:
     episodes = [e for f in folders for _, e in sorted(saved_episodes(f).items())]
-    metrics = {"sources": list(folders), **aggregate(episodes)}
+    from_rows = any(not hasattr(e, "attempt_classes") for e in episodes)
+    metrics = {"sources": list(folders), **(pool_rows(folders, episodes) if from_rows else aggregate(episodes))}
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print(f"{len(episodes)} episodes: success {100 * metrics['grasp_success_rate']:.1f} ± "

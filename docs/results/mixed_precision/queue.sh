@@ -2,7 +2,7 @@
 # The 60 held-out hard scenes (910001-910060) for the online runs of this report, with both greedy rules, as
 # docs/results/held_out_60 evaluated every policy there; two at a time, each skipped once it has its metrics.json.
 #   bash docs/results/mixed_precision/queue.sh RUNS OUT   (RUNS holds run_online.py's epi_fp32_s0, epi_bf16_s0,
-#                                                          epi_bf16_6000_s1, epi_bf16_6000_s2 and epi_bf16_6000_s3)
+#                                                          epi_bf16_6000_s1 to epi_bf16_6000_s4)
 # A job is NAME|CHECKPOINT or NAME|KIND=CHECKPOINT (a run_scenes.py method: color-blind= flattens the color maps).
 cd "$(dirname "$0")/../../.."
 export MUJOCO_GL=egl OMP_NUM_THREADS=1
@@ -20,6 +20,9 @@ jobs=(
 "epi_bf16_6000_s3_006000|$R/epi_bf16_6000_s3/checkpoints/006000"
 "color_blind_6000_s3_006000|color-blind=$R/epi_bf16_6000_s3/checkpoints/006000"
 "epi_bf16_6000_s3_003000|$R/epi_bf16_6000_s3/checkpoints/003000"
+"epi_bf16_6000_s4_006000|$R/epi_bf16_6000_s4/checkpoints/006000"
+"color_blind_6000_s4_006000|color-blind=$R/epi_bf16_6000_s4/checkpoints/006000"
+"epi_bf16_6000_s4_003000|$R/epi_bf16_6000_s4/checkpoints/003000"
 )
 run_one() {
   IFS='|' read -r name method <<< "$1"

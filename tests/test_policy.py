@@ -241,6 +241,30 @@ def test_pick_erosion_ranks_a_pixel_by_its_worst_neighbour():
         UncGraspConfig(**SMALL, pick_erosion=-1)
 
 
+def test_greedy_rotations_average_q_over_quarter_turns_turned_back_and_leave_explorers_alone():
+    batch = random_maps(B=2)
+    plain = make_policy()
+    turned = {k: torch.rot90(v, 2, dims=(-2, -1)) for k, v in batch.items()}
+    torch.testing.assert_close(plain.greedy_q(batch), plain.predict_maps(batch)["q"])
+    for rotations in (2, 4):
+        tta = make_policy(greedy_rotations=rotations)
+        tta.load_state_dict(plain.state_dict())
+        q = tta.greedy_q(batch)
+        assert not torch.allclose(q, plain.predict_maps(batch)["q"])  # the turned views see the scene differently
+        # averaged over a group of turns, the map turns with the scene: half a turn in gives half a turn out
+        torch.testing.assert_close(tta.greedy_q(turned), torch.rot90(q, 2, dims=(-2, -1)), atol=1e-5, rtol=1e-4)
+        tta.reset()
+        tta.select_action(batch, explore=False)
+        pixel = tta.last_selection["pixel"]
+        assert (pixel[:, 0] * W + pixel[:, 1] == q.reshape(2, -1).argmax(1)).all()
+        tta.reset(), plain.reset()
+        tta.select_action(batch, explore=True), plain.select_action(batch, explore=True)
+        assert torch.equal(tta.last_selection["pixel"], plain.last_selection["pixel"])
+    for bad in (0, 3, 8):
+        with pytest.raises(ValueError, match="greedy_rotations"):
+            UncGraspConfig(**SMALL, greedy_rotations=bad)
+
+
 def test_greedy_lcb_ranks_a_greedy_pick_by_q_minus_the_agents_spread_and_never_an_explorers():
     batch = random_maps(B=3)
     plain, lcb = make_policy(), make_policy(greedy_lcb_ratio=2.0)

@@ -118,6 +118,11 @@ class UncGraspConfig(PreTrainedConfig):
     # +1.8 / +0.8 / -2.0 / -1.2 points, each inside the noise (docs/results/failure_memory).
     # 0: argmax Q (the paper's greedy pick).
     greedy_lcb_ratio: float = 0.0
+    # > 1: a greedy decision ranks the pixels by Q averaged over the maps turned by quarter turns (2: 0 and 180
+    # degrees; 4: all four), each Q map turned back: test-time augmentation with the rigid motions the critic
+    # was trained under, which averages out the part of its error that does not turn with the scene. The
+    # executed tilt is still the unturned maps'. Exploring actors ignore it. 1: the paper's one pass.
+    greedy_rotations: int = 1
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -265,6 +270,8 @@ class UncGraspConfig(PreTrainedConfig):
         if self.retry_exclusion_radius < 0 or self.retry_min_height_change <= 0:
             raise ValueError(f"retry_exclusion_radius must be >= 0 and retry_min_height_change > 0 [m], got "
                              f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")
+        if self.greedy_rotations not in (1, 2, 4):
+            raise ValueError(f"greedy_rotations must be 1, 2 or 4 quarter-turn views, got {self.greedy_rotations}")
         if self.pick_erosion < 0:
             raise ValueError(f"pick_erosion must be >= 0 cells, got {self.pick_erosion}")
         if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:

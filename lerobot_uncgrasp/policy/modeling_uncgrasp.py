@@ -274,6 +274,29 @@ class UncGraspPolicy(PreTrainedPolicy):
         internals = {"mean": mean, "log_std": log_std, "state_features": state_features, "obs": obs, "v": v, "u": u}
         return maps, internals
 
+    def _rotation_averaged_q(self, obs: dict[str, Tensor], q_map: Tensor) -> Tensor:
+        """(B, H, W): `q_map` (the unturned maps' ensemble Q) averaged with the ensemble Q of the maps turned by
+        k quarter turns (k = 2 for `greedy_rotations` 2; 1, 2, 3 for 4), each computed on its own A_mu and
+        turned back. A fully convolutional net takes the (W, H) maps of an odd turn as they are."""
+        turns = (2,) if self.config.greedy_rotations == 2 else (1, 2, 3)
+        total = q_map.clone()
+        for k in turns:
+            turned = [torch.rot90(obs[key], k, dims=(-2, -1)) for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)]
+            actor_emb, critic_emb = self.model.encode(self._network_input(*turned))
+            action = squash_tilt(self._actor_maps(actor_emb)[0], self.config.max_tilt).mean(dim=1)
+            out = self.model.critic(self.model.critic_state_features(critic_emb), action.unsqueeze(1))
+            total += torch.rot90(self._critic_q(out).mean(dim=1), -k, dims=(-2, -1))
+        return total / (len(turns) + 1)
+
+    @torch.no_grad()
+    def greedy_q(self, batch: dict[str, Tensor]) -> Tensor:
+        """(B, H, W): the Q a greedy decision ranks the pixels by (before the LCB and erosion rules): the
+        ensemble's Q, averaged over quarter turns of the maps when `greedy_rotations` > 1."""
+        maps, internals = self._predict(batch)
+        if self.config.greedy_rotations == 1:
+            return maps["q"]
+        return self._rotation_averaged_q(internals["obs"], maps["q"])
+
     @torch.no_grad()
     def predict_maps(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         """Inference only (no gradients). Maps (B, H, W): q, v_epistemic, v_aleatoric, v_total, q_ucb (with the scheduled delta);
@@ -298,6 +321,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         self.last_maps = {k: maps[k] for k in ("q", "q_ucb", "v_epistemic", "v_aleatoric", "v_total")}
         action_map, q_map, delta = maps["action_map"], maps["q"], 0.0
         if not explore:
+            if self.config.greedy_rotations > 1:
+                q_map = self._rotation_averaged_q(internals["obs"], q_map)
             score = q_map
             if self.config.greedy_lcb_ratio > 0:
                 score = ucb(q_map, ucb_bonus_map(maps["v_epistemic"], "std"), -self.config.greedy_lcb_ratio)

@@ -5,7 +5,8 @@
 Scores CHECKPOINT (a pretrained_model folder) on index ranges of an `uncgrasp-make-dataset` folder with
 docs/results/offline_fit/sweep.py's `score` (pick = label Q at the greedy pick / the frame's best label Q;
 pick95 = share of frames whose pick reaches 0.95 of the best; peak_bias = mean Q - label where the label
-exceeds 0.7), plus `abs_err` = mean |Q - label| over the valid pixels. One JSON line per range.
+exceeds 0.7), plus `abs_err` = mean |Q - label| over the valid pixels. One JSON line per range (and per
+`--greedy_rotations` value: pick and abs_err then use the quarter-turn-averaged Q a greedy decision ranks by).
 `--blur_height` scores it again on height maps blurred as training's sub-cell rigid motions blur them (bilinear
 resampling; here a [1/4, 1/2, 1/4] kernel along each axis over the valid cells), the targets unchanged: whether the
 policy reads the sharp maps of evaluation as well as the resampled ones it trained on.
@@ -35,7 +36,7 @@ def abs_error(policy, pre, frames) -> float:
     for start in range(0, len(frames[TARGET_Q]), 8):
         batch = pre({k: v[start:start + 8] for k, v in frames.items()})
         mask = batch[OBS_MASK][:, 0] > 0.5
-        errors.append((policy.predict_maps(batch)["q"] - batch[TARGET_Q]).abs()[mask])
+        errors.append((policy.greedy_q(batch) - batch[TARGET_Q]).abs()[mask])
     return round(float(torch.cat(errors).mean()), 4)
 
 
@@ -56,6 +57,8 @@ def main() -> None:
     ap.add_argument("dataset")
     ap.add_argument("--ranges", nargs="+", required=True, help="START:STOP index ranges of the dataset")
     ap.add_argument("--blur_height", action="store_true", help="also score on resampling-blurred height maps")
+    ap.add_argument("--greedy_rotations", type=int, nargs="+", default=[1],
+                    help="score the pick of each of these quarter-turn averages (the policy's greedy_rotations)")
     args = ap.parse_args()
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -66,9 +69,11 @@ def main() -> None:
         lo, hi = (int(s) for s in span.split(":"))
         items = [ds[i] for i in range(lo, min(hi, len(ds)))]
         frames = {k: torch.stack([it[k] for it in items]) for k in PRETRAINING_FRAME_KEYS}
-        row = {"checkpoint": args.checkpoint, "range": span, "frames": len(items),
-               **score(policy, pre, frames), "abs_err": abs_error(policy, pre, frames)}
-        print(json.dumps(row), flush=True)
+        for rotations in args.greedy_rotations:
+            policy.config.greedy_rotations = rotations
+            row = {"checkpoint": args.checkpoint, "range": span, "frames": len(items), "greedy_rotations": rotations,
+                   **score(policy, pre, frames), "abs_err": abs_error(policy, pre, frames)}
+            print(json.dumps(row), flush=True)
         if args.blur_height:
             blurred = blurred_heights(frames)
             print(json.dumps({**row, "height": "blurred", **score(policy, pre, blurred),

@@ -38,7 +38,8 @@ def score(policy, pre, frames) -> dict[str, float]:
         batch = pre({k: v[start:start + 8] for k, v in frames.items()})
         maps = policy.predict_maps(batch)
         mask, target = batch[OBS_MASK][:, 0] > 0.5, batch[TARGET_Q]
-        flat = torch.where(mask, maps["q"], torch.full_like(maps["q"], -torch.inf)).flatten(1)
+        ranked = maps["q"] if policy.config.greedy_rotations == 1 else policy.greedy_q(batch)  # what a greedy pick ranks by
+        flat = torch.where(mask, ranked, torch.full_like(ranked, -torch.inf)).flatten(1)
         best = target.flatten(1).max(1).values
         pick = target.flatten(1).gather(1, flat.argmax(1, keepdim=True))[:, 0] / best.clamp_min(1e-6)
         out["pick"].append(pick)

@@ -69,7 +69,8 @@ class UncGraspConfig(PreTrainedConfig):
     # (a square window; invalid depth counts as the map's lowest score), so the pick keeps away from
     # the edges where one cell decides whether the rim overhangs. 0: the pixel's own score (the paper).
     # Measured worse: 2 cells took the offline 96x128 policy from 36.6 to 24.4 % success on the held-out
-    # hard bins, with more rims over an edge (docs/results/online_frames/report.md).
+    # hard bins, with more rims over an edge (docs/results/online_frames/report.md); 1 cell: -1.0 +- 3.4 points on
+    # the 60 held-out hard scenes, again with more (docs/results/greedy_rotations).
     pick_erosion: int = 0
     # A grasp that left the bin unchanged around it failed, and a frozen policy would send the same grasp
     # again to the same heights. > 0 [m]: when no height within this radius of the last pick changed by
@@ -121,7 +122,9 @@ class UncGraspConfig(PreTrainedConfig):
     # > 1: a greedy decision ranks the pixels by Q averaged over the maps turned by quarter turns (2: 0 and 180
     # degrees; 4: all four), each Q map turned back: test-time augmentation with the rigid motions the critic
     # was trained under, which averages out the part of its error that does not turn with the scene. The
-    # executed tilt is still the unturned maps'. Exploring actors ignore it. 1: the paper's one pass.
+    # executed tilt is still the unturned maps'. Exploring actors ignore it. Measured within the noise on the 60
+    # held-out hard scenes: 2 / 4 turns +2.1 / +0.8 points of success (± 3.7) on the offline MV policy, 2 turns
+    # +0.8 ± 3.3 on the shipped online one (docs/results/greedy_rotations). 1: the paper's one pass.
     greedy_rotations: int = 1
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)

@@ -26,18 +26,8 @@ sys.path.insert(0, str(HERE.parents[1] / "offline_fit"))
 sys.path.insert(0, str(HERE.parents[3] / "benchmarks"))
 from sweep import score  # noqa: E402
 
-from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, PRETRAINING_FRAME_KEYS, TARGET_Q  # noqa: E402
+from lerobot_uncgrasp.constants import OBS_HEIGHT, OBS_MASK, PRETRAINING_FRAME_KEYS  # noqa: E402
 from lerobot_uncgrasp.policy import UncGraspPolicy, make_uncgrasp_pre_post_processors  # noqa: E402
-
-
-@torch.no_grad()
-def abs_error(policy, pre, frames) -> float:
-    errors = []
-    for start in range(0, len(frames[TARGET_Q]), 8):
-        batch = pre({k: v[start:start + 8] for k, v in frames.items()})
-        mask = batch[OBS_MASK][:, 0] > 0.5
-        errors.append((policy.greedy_q(batch) - batch[TARGET_Q]).abs()[mask])
-    return round(float(torch.cat(errors).mean()), 4)
 
 
 def blurred_heights(frames: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -72,12 +62,11 @@ def main() -> None:
         for rotations in args.greedy_rotations:
             policy.config.greedy_rotations = rotations
             row = {"checkpoint": args.checkpoint, "range": span, "frames": len(items), "greedy_rotations": rotations,
-                   **score(policy, pre, frames), "abs_err": abs_error(policy, pre, frames)}
+                   **score(policy, pre, frames)}
             print(json.dumps(row), flush=True)
         if args.blur_height:
             blurred = blurred_heights(frames)
-            print(json.dumps({**row, "height": "blurred", **score(policy, pre, blurred),
-                              "abs_err": abs_error(policy, pre, blurred)}), flush=True)
+            print(json.dumps({**row, "height": "blurred", **score(policy, pre, blurred)}), flush=True)
 
 
 if __name__ == "__main__":

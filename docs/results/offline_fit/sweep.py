@@ -9,7 +9,8 @@ policy's own `forward`, and every STEPS/4 steps prints one JSON line per scoring
 training frames and on each held-out folder, `pick` = label Q at the greedy pick / the scene's best
 label Q (1: the policy picks what the labels rate best), `peak_bias` = mean (Q - label) where the
 label exceeds 0.7 (how far the critic is below the labels' best grasps), `pick95` = the share of scenes
-whose pick reaches 0.95 of the best, `qmax` and `tmax` = the largest Q and label Q per scene. `--save DIR`
+whose pick reaches 0.95 of the best, `qmax` and `tmax` = the largest Q and label Q per scene, `abs_err` = the mean
+|Q - label| over the valid pixels. `--save DIR`
 writes the policy as a pretrained_model folder that docs/results/twin/run_scenes.py evaluates.
 """
 
@@ -33,7 +34,7 @@ from lerobot_uncgrasp.policy import UncGraspConfig, UncGraspPolicy, make_uncgras
 @torch.no_grad()
 def score(policy, pre, frames) -> dict[str, float]:
     policy.eval()
-    out = {"pick": [], "pick95": [], "peak_bias": [], "qmax": [], "tmax": []}
+    out = {"pick": [], "pick95": [], "peak_bias": [], "qmax": [], "tmax": [], "abs_err": []}
     for start in range(0, len(frames[OBS_HEIGHT]), 8):
         batch = pre({k: v[start:start + 8] for k, v in frames.items()})
         maps = policy.predict_maps(batch)
@@ -47,8 +48,9 @@ def score(policy, pre, frames) -> dict[str, float]:
         out["peak_bias"].append((maps["q"] - target)[target > 0.7])
         out["qmax"].append(flat.max(1).values)
         out["tmax"].append(best)
+        out["abs_err"].append((ranked - target).abs()[mask])
     policy.train()
-    return {k: round(float(torch.cat(v).mean()), 3) for k, v in out.items()}
+    return {k: round(float(torch.cat(v).mean()), 4 if k == "abs_err" else 3) for k, v in out.items()}
 
 
 def main() -> None:

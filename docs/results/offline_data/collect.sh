@@ -1,19 +1,41 @@
 #!/usr/bin/env bash
-# The figures of docs/results/offline_data/report.md from its evaluations (EVAL holds run_scenes.py's mv900_bf16_c48)
+# The figures of docs/results/offline_data/report.md from its evaluations (EVAL holds run_scenes.py's mv900_bf16_c48,
+# session 18, and mv8000_c48_002000 ... _008000, session 19; a run EVAL lacks is read from the committed metrics/)
 #   bash docs/results/offline_data/collect.sh EVAL
 set -e
 EVAL=$1; D=docs/results/offline_data; PY=.venv/bin/python; H60=docs/results/held_out_60/metrics
 source docs/results/lib.sh
+run() { if [ -f "$EVAL/$1/metrics.json" ]; then echo "$EVAL/$1"; else echo "$D/metrics/$1"; fi; }
+M900=$(run mv900_bf16_c48); S2=$(run mv8000_c48_002000); S4=$(run mv8000_c48_004000); S6=$(run mv8000_c48_006000)
+S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000_s0)
 {
   echo "# Paired differences on the 60 held-out scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair "900 bins, bf16, 48x48 crops - offline MV (shipped: 300 bins, float32, 64x64 crops)" $EVAL/mv900_bf16_c48 $H60/offline
-  pair "900 bins, bf16, 48x48 crops - labels" $EVAL/mv900_bf16_c48 $H60/labels_v
+  pair "900 bins, bf16, 48x48 crops - offline MV (shipped: 300 bins, float32, 64x64 crops)" $M900 $H60/offline
+  pair "900 bins, bf16, 48x48 crops - labels" $M900 $H60/labels_v
   pair "offline MV (shipped) - labels" $H60/offline $H60/labels_v
+  pair "8000 steps, 48x48 crops - 4000 steps, the same run" $S8 $S4
+  pair "6000 steps - 4000 steps, the same run" $S6 $S4
+  pair "4000 steps - 2000 steps, the same run" $S4 $S2
+  pair "8000 steps - 6000 steps, the same run" $S8 $S6
+  pair "4000 steps of this run - offline MV (shipped, 4000 steps, 64x64 crops)" $S4 $H60/offline
+  pair "8000 steps - offline MV (shipped)" $S8 $H60/offline
+  pair "8000 steps - labels" $S8 $H60/labels_v
+  pair "12000 steps - 8000 steps, the same run" $S12 $S8
+  pair "12000 steps - 4000 steps, the same run" $S12 $S4
+  pair "12000 steps - offline MV (shipped)" $S12 $H60/offline
+  pair "12000 steps - labels" $S12 $H60/labels_v
+  pair "online from 8000 steps (3000 steps, epistemic adaptive, s0) - its start" $E8 $S8
+  pair "online from 8000 steps - labels" $E8 $H60/labels_v
+  pair "online from 8000 steps - online from the shipped policy (s0, shipped)" $E8 $H60/epi_frames_s0
+  pair "online from 8000 steps - online from the shipped policy, the five 3000-step runs" $E8 $H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
   true
 } > $D/paired.md
 RUNS_ARGS=("offline MV (shipped: 300 bins, float32, 64x64 crops)=$H60/offline"
-           "offline MV, 900 bins, bf16, 48x48 crops=$EVAL/mv900_bf16_c48"
+           "offline MV, 900 bins, bf16, 48x48 crops=$M900"
+           "offline MV, 48x48 crops, 2000 steps=$S2" "4000 steps=$S4" "6000 steps=$S6" "8000 steps=$S8" "12000 steps=$S12"
+           "online from 8000 steps (3000 steps, s0)=$E8"
            labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
-keep_metrics $D $EVAL mv900_bf16_c48
+keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \
+    mv8000_c48_012000 epi_from8000_s0

@@ -31,10 +31,11 @@ S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000
   pair "online from 8000 steps - online from the shipped policy, the five 3000-step runs" $E8 $H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
   true
 } > $D/paired.md
+opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }  # a run's LABEL=FOLDER for make_report.py, when it exists
+mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "online from 8000 steps (3000 steps, s0)" $E8)
 RUNS_ARGS=("offline MV (shipped: 300 bins, float32, 64x64 crops)=$H60/offline"
            "offline MV, 900 bins, bf16, 48x48 crops=$M900"
-           "offline MV, 48x48 crops, 2000 steps=$S2" "4000 steps=$S4" "6000 steps=$S6" "8000 steps=$S8" "12000 steps=$S12"
-           "online from 8000 steps (3000 steps, s0)=$E8"
+           "offline MV, 48x48 crops, 2000 steps=$S2" "4000 steps=$S4" "6000 steps=$S6" "${MORE_RUNS[@]}"
            labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \

@@ -8,6 +8,7 @@ source docs/results/lib.sh
 run() { if [ -f "$EVAL/$1/metrics.json" ]; then echo "$EVAL/$1"; else echo "$D/metrics/$1"; fi; }
 M900=$(run mv900_bf16_c48); S2=$(run mv8000_c48_002000); S4=$(run mv8000_c48_004000); S6=$(run mv8000_c48_006000)
 S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000_s0)
+R12=$(run mv8000_c48_012000_rot2)
 {
   echo "# Paired differences on the 60 held-out scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
@@ -25,6 +26,8 @@ S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000
   pair "12000 steps - 4000 steps, the same run" $S12 $S4
   pair "12000 steps - offline MV (shipped)" $S12 $H60/offline
   pair "12000 steps - labels" $S12 $H60/labels_v
+  pair "12000 steps, 2 turns (greedy_rotations 2) - 12000 steps" $R12 $S12
+  pair "12000 steps, 2 turns - labels" $R12 $H60/labels_v
   pair "online from 8000 steps (3000 steps, epistemic adaptive, s0) - its start" $E8 $S8
   pair "online from 8000 steps - labels" $E8 $H60/labels_v
   pair "online from 8000 steps - online from the shipped policy (s0, shipped)" $E8 $H60/epi_frames_s0
@@ -32,11 +35,11 @@ S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000
   true
 } > $D/paired.md
 opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }  # a run's LABEL=FOLDER for make_report.py, when it exists
-mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "online from 8000 steps (3000 steps, s0)" $E8)
+mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "12000 steps, 2 turns" $R12; opt "online from 8000 steps (3000 steps, s0)" $E8)
 RUNS_ARGS=("offline MV (shipped: 300 bins, float32, 64x64 crops)=$H60/offline"
            "offline MV, 900 bins, bf16, 48x48 crops=$M900"
            "offline MV, 48x48 crops, 2000 steps=$S2" "4000 steps=$S4" "6000 steps=$S6" "${MORE_RUNS[@]}"
            labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \
-    mv8000_c48_012000 epi_from8000_s0
+    mv8000_c48_012000 mv8000_c48_012000_rot2 epi_from8000_s0

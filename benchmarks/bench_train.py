@@ -177,12 +177,18 @@ def data_path_cases(root: str, batch_size: int, H: int, W: int) -> dict:
     return {"data/lerobot_train": lerobot_train_batch, "data/learner": learner_batch}, features
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_step_arguments(ap: argparse.ArgumentParser) -> None:
+    """The arguments every training-step benchmark shares: map size, batch, ensemble, torch threads."""
     ap.add_argument("--height", type=int, default=96)
     ap.add_argument("--width", type=int, default=128)
     ap.add_argument("--batch_size", type=int, default=12)
     ap.add_argument("--ensemble_size", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_step_arguments(ap)
     ap.add_argument("--crop", type=int, nargs=2, default=[64, 64], help="the dense crop compared with the whole map (the default dense_crop)")
     ap.add_argument("--compare_crops", type=int, nargs="*", default=[], metavar="S",
                     help="square dense crops S x S to time against --crop, with the 1-block trunk (dense/crop<S>/blocks1)")
@@ -190,7 +196,6 @@ def main() -> None:
                     help="QR critics with K quantiles to time, each against its old loss and actor pass (dense/qr<K>[/old])")
     ap.add_argument("--bf16", action="store_true", help="also time the 1-block cases under bf16 autocast (<case>/bf16)")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dataset_root", default=None, help="a dataset of uncgrasp-make-dataset at --height x --width")
     ap.add_argument("--skip", nargs="*", default=[], help="case-name prefixes to leave out (e.g. dense/ nchw)")
     ap.add_argument("--output", default=None, help="also write the results as JSON here")

@@ -19,7 +19,7 @@ import torch
 from torch.profiler import ProfilerActivity, profile
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_train import dense_batch, make_step  # noqa: E402
+from bench_train import add_step_arguments, dense_batch, make_step  # noqa: E402
 
 
 def self_cpu_per_step(step, steps: int) -> dict[str, float]:
@@ -33,14 +33,10 @@ def self_cpu_per_step(step, steps: int) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--height", type=int, default=96)
-    ap.add_argument("--width", type=int, default=128)
-    ap.add_argument("--batch_size", type=int, default=12)
-    ap.add_argument("--ensemble_size", type=int, default=3)
+    add_step_arguments(ap)
     ap.add_argument("--crop", type=int, default=64)
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--rows", type=int, default=12)
-    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--output", default=None, help="also write the table here (Markdown)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)

@@ -259,13 +259,18 @@ class UncGraspPolicy(PreTrainedPolicy):
             return {**mv_uncertainty(member_q, member_var), "member_q": member_q, "member_var": member_var}
         return {**qr_uncertainty(out), "member_q": out.mean(dim=2), "member_quantiles": out}
 
-    def _predict(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
-        obs, x = self._inputs(batch)
+    def _forward_maps(self, x: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """The networks on input maps x (B, 8, h, w): pre-squash mean and log-std (B, N, 2, h, w), A_mu (B, 2, h, w)
+        (the mean of the agents' A_mu,j), the critics' state features, and every critic's raw outputs on A_mu."""
         actor_emb, critic_emb = self.model.encode(x)
         mean, log_std = self._actor_maps(actor_emb)
-        action_map = squash_tilt(mean, self.config.max_tilt).mean(dim=1)  # A_mu: mean of the agents' A_mu,j
+        action_map = squash_tilt(mean, self.config.max_tilt).mean(dim=1)
         state_features = self.model.critic_state_features(critic_emb)
-        out = self.model.critic(state_features, action_map.unsqueeze(1))  # every critic on the executed A_mu
+        return mean, log_std, action_map, state_features, self.model.critic(state_features, action_map.unsqueeze(1))
+
+    def _predict(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        obs, x = self._inputs(batch)
+        mean, log_std, action_map, state_features, out = self._forward_maps(x)
         maps = self._ensemble_maps(out)
         v = uncertainty_map(maps, self.config.uncertainty)
         u = ucb_bonus_map(v, self.config.ucb_scale)
@@ -282,9 +287,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         total = q_map.clone()
         for k in turns:
             turned = [torch.rot90(obs[key], k, dims=(-2, -1)) for key in (OBS_COLOR, OBS_HEIGHT, OBS_MASK)]
-            actor_emb, critic_emb = self.model.encode(self._network_input(*turned))
-            action = squash_tilt(self._actor_maps(actor_emb)[0], self.config.max_tilt).mean(dim=1)
-            out = self.model.critic(self.model.critic_state_features(critic_emb), action.unsqueeze(1))
+            out = self._forward_maps(self._network_input(*turned))[-1]
             total += torch.rot90(self._critic_q(out).mean(dim=1), -k, dims=(-2, -1))
         return total / (len(turns) + 1)
 

@@ -357,3 +357,15 @@ def test_the_shipped_checkpoints_in_the_repository(repo_id, hf_cache, monkeypatc
         policy = UncGraspPolicy.from_pretrained(repo_id)
     assert policy.config.critic == ("qr" if "-qr" in repo_id else "mv") and policy.config.ensemble_size == 3
     assert len(fallback_lines(caplog, repo_id)) == 1
+
+
+def test_every_shipped_checkpoint_travels_with_a_wheel():
+    """A wheel installs `pretrained/` as `share/uncgrasp/pretrained` (pyproject's data-files), where
+    `data_dir("pretrained")` finds it: each folder of the table needs its line there, or the Hub fallback
+    of an installed package has nothing to fall back to."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    data_files = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["data-files"]
+    for folder in SHIPPED_CHECKPOINTS.values():
+        assert data_files.get(f"share/uncgrasp/pretrained/{folder}") == [f"pretrained/{folder}/*"], folder

@@ -394,3 +394,22 @@ def test_a_missing_local_checkpoint_is_reported_as_a_missing_folder(tmp_path):
         pull_checkpoint(str(missing))
     with pytest.raises(FileNotFoundError, match="no such folder"):
         pull_checkpoint("./run_that_was_never_trained")
+
+
+def test_a_fine_tune_is_staged_without_the_local_folder_of_its_base(checkpoint, tmp_path):
+    """A `lerobot-train --policy.path=FOLDER` run names its base by the publisher's local folder in
+    config.json and train_config.json: staged, that path is null; a base named by a Hub repo id stays."""
+    src = find_pretrained_model(checkpoint)
+    base = tmp_path / "runs" / "base" / "pretrained_model"
+    base.mkdir(parents=True)
+    for name, repo_base in (("config.json", str(base)), ("train_config.json", "user/base-policy")):
+        cfg = json.loads((src / name).read_text())
+        if name == "config.json":
+            cfg["pretrained_path"] = repo_base
+        else:
+            cfg["policy"] = {"type": "uncgrasp", "pretrained_path": repo_base}
+        (src / name).write_text(json.dumps(cfg))
+    staged = stage_checkpoint(checkpoint, tmp_path / "stage", "user/fine-tuned")
+    assert json.loads((staged / "config.json").read_text())["pretrained_path"] is None
+    assert json.loads((staged / "train_config.json").read_text())["policy"]["pretrained_path"] == "user/base-policy"
+    assert str(tmp_path) not in "".join(p.read_text() for p in staged.glob("*.json"))

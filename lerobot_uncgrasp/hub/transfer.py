@@ -69,6 +69,9 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
                 shutil.copy2(f, out / f.name)
     if (out / TRAIN_CONFIG).is_file():
         (out / TRAIN_CONFIG).write_text(json.dumps(portable_train_config(_read_json(out / TRAIN_CONFIG)), indent=4))
+    policy_config = _read_json(out / "config.json")
+    if _is_local_path(policy_config.get("pretrained_path")):
+        (out / "config.json").write_text(json.dumps({**policy_config, "pretrained_path": None}, indent=4))
     if metrics:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
     # A lerobot-train / uncgrasp-online checkpoint keeps its step (and the online run's state) beside pretrained_model/.
@@ -82,13 +85,21 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
 
 def portable_train_config(config: dict) -> dict:
     """A `train_config.json` as it may be published: the publisher's local folders (the dataset's
-    `root`, the run's `output_dir`) become null, so that the dataset resolves by its repo id."""
+    `root`, the run's `output_dir`, a fine-tune's local base model) become null, so that the dataset
+    resolves by its repo id. A base model named by a Hub repo id stays."""
     out = dict(config)
     if isinstance(out.get("dataset"), dict) and out["dataset"].get("root") is not None:
         out["dataset"] = {**out["dataset"], "root": None}
     if out.get("output_dir") is not None:
         out["output_dir"] = None
+    if isinstance(out.get("policy"), dict) and _is_local_path(out["policy"].get("pretrained_path")):
+        out["policy"] = {**out["policy"], "pretrained_path": None}
     return out
+
+
+def _is_local_path(value) -> bool:
+    """A `pretrained_path` that names a folder of this machine (absolute, or there), not a Hub repo id."""
+    return isinstance(value, str) and (Path(value).is_absolute() or Path(value).exists())
 
 
 def _read_json(path: Path) -> dict:

@@ -37,6 +37,10 @@ SHIPPED_OFFLINE_MV_96 = "uncgrasp/offline-mv-n3-96x128"
 # The same at 96x128 with a 1-block trunk (receptive field 18 cells), pretrained on mixed bins (regular and hard
 # kinds) instead of regular ones only (docs/results/mixed96).
 SHIPPED_OFFLINE_MV_96_MIXED = "uncgrasp/offline-mv-n3-96x128-mixed"
+# The same recipe trained longer: 12000 steps at the constant lr, then 2000 with the lr annealed from 3e-4 to 0
+# (docs/results/offline_data section 7, docs/results/offline_data/train_long.sh). Its config.json carries the recipe's
+# constant lr 1e-3 for training continued from it (online, as the protocol runs it); train_config.json records the anneal.
+SHIPPED_OFFLINE_MV_96_14K = "uncgrasp/offline-mv-n3-96x128-mixed-14k"
 # Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it, half of the learner steps on
 # its pretraining frames (docs/results/online_frames, run s0).
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
@@ -51,6 +55,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_QR: "offline-qr10-n3-48x64",
     SHIPPED_OFFLINE_MV_96: "offline-mv-n3-96x128",
     SHIPPED_OFFLINE_MV_96_MIXED: "offline-mv-n3-96x128-mixed",
+    SHIPPED_OFFLINE_MV_96_14K: "offline-mv-n3-96x128-mixed-14k",
     SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
     SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
     SHIPPED_ONLINE_QR_96: "epistemic-adaptive-qr10-n3-96x128",

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The figures of docs/results/offline_data/report.md from its evaluations (EVAL holds run_scenes.py's mv900_bf16_c48,
-# session 18, and mv8000_c48_002000 ... _008000, session 19; a run EVAL lacks is read from the committed metrics/)
+# session 18, and mv8000_c48_002000 ... _012000, session 19; the
+# anneals, hybrids and online runs of session 20; a run EVAL lacks is read from the committed metrics/)
 #   bash docs/results/offline_data/collect.sh EVAL
 set -e
 EVAL=$1; D=docs/results/offline_data; PY=.venv/bin/python; H60=docs/results/held_out_60/metrics
@@ -9,6 +10,9 @@ run() { if [ -f "$EVAL/$1/metrics.json" ]; then echo "$EVAL/$1"; else echo "$D/m
 M900=$(run mv900_bf16_c48); S2=$(run mv8000_c48_002000); S4=$(run mv8000_c48_004000); S6=$(run mv8000_c48_006000)
 S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000_s0)
 R12=$(run mv8000_c48_012000_rot2)
+A14=$(run mv14000_anneal); A6=$(run shipped_anneal); LT=$(run s12000_labeltilt); PT=$(run s12000_policytilt)
+E14=$(run epi_from14k_s0); F25=$(run epi_f025_s0)
+FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
 {
   echo "# Paired differences on the 60 held-out scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
@@ -31,15 +35,32 @@ R12=$(run mv8000_c48_012000_rot2)
   pair "online from 8000 steps (3000 steps, epistemic adaptive, s0) - its start" $E8 $S8
   pair "online from 8000 steps - labels" $E8 $H60/labels_v
   pair "online from 8000 steps - online from the shipped policy (s0, shipped)" $E8 $H60/epi_frames_s0
-  pair "online from 8000 steps - online from the shipped policy, the five 3000-step runs" $E8 $H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
+  pair "online from 8000 steps - online from the shipped policy, the five 3000-step runs" $E8 $FIVE
+  pair "12000 steps, the policy's pixel + the labels' tilt there - 12000 steps" $LT $S12
+  pair "12000 steps, the labels' pixel + the policy's tilt there - labels" $PT $H60/labels_v
+  pair "12000 + 2000 annealed steps (14k) - 12000 steps" $A14 $S12
+  pair "14k - labels" $A14 $H60/labels_v
+  pair "14k - offline MV (shipped)" $A14 $H60/offline
+  pair "shipped + 2000 annealed steps - offline MV (shipped)" $A6 $H60/offline
+  pair "shipped + 2000 annealed steps - labels" $A6 $H60/labels_v
+  pair "online from 14k (3000 steps, epistemic adaptive, s0) - its start" $E14 $A14
+  pair "online from 14k - labels" $E14 $H60/labels_v
+  pair "online from 14k - online from the shipped policy, the five 3000-step runs" $E14 $FIVE
+  pair "online, a quarter of the learner steps on frames (s0) - the shipped policy, its start" $F25 $H60/offline
+  pair "online, a quarter on frames (s0) - half on frames (s0, shipped)" $F25 $H60/epi_frames_s0
+  pair "online, a quarter on frames (s0) - half on frames, the five runs" $F25 $FIVE
   true
 } > $D/paired.md
 opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }  # a run's LABEL=FOLDER for make_report.py, when it exists
-mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "12000 steps, 2 turns" $R12; opt "online from 8000 steps (3000 steps, s0)" $E8)
+mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "12000 steps, 2 turns" $R12; opt "online from 8000 steps (3000 steps, s0)" $E8;
+    opt "12000 steps, policy pixel + labels tilt" $LT; opt "12000 steps, labels pixel + policy tilt" $PT;
+    opt "14k: 12000 steps + 2000 annealed" $A14; opt "shipped + 2000 annealed" $A6;
+    opt "online from 14k (3000 steps, s0)" $E14; opt "online from shipped, a quarter on frames (s0)" $F25)
 RUNS_ARGS=("offline MV (shipped: 300 bins, float32, 64x64 crops)=$H60/offline"
            "offline MV, 900 bins, bf16, 48x48 crops=$M900"
            "offline MV, 48x48 crops, 2000 steps=$S2" "4000 steps=$S4" "6000 steps=$S6" "${MORE_RUNS[@]}"
            labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \
-    mv8000_c48_012000 mv8000_c48_012000_rot2 epi_from8000_s0
+    mv8000_c48_012000 mv8000_c48_012000_rot2 epi_from8000_s0 mv14000_anneal shipped_anneal s12000_labeltilt \
+    s12000_policytilt epi_from14k_s0 epi_f025_s0

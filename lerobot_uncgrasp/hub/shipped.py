@@ -44,6 +44,8 @@ SHIPPED_OFFLINE_MV_96_14K = "uncgrasp/offline-mv-n3-96x128-mixed-14k"
 # Its online counterpart: 3000 online steps per agent of epistemic-adaptive UCB from it, half of the learner steps on
 # its pretraining frames (docs/results/online_frames, run s0).
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
+# 3000 online steps per agent from the 14k policy in the same regime (docs/results/offline_data section 8, run s0).
+SHIPPED_ONLINE_MV_96_14K = "uncgrasp/epistemic-adaptive-mv-n3-96x128-14k"
 # The QR-10 twin of the mixed MV checkpoint: the same command with configs/offline_qr.json (docs/results/online_protocol).
 SHIPPED_OFFLINE_QR_96_MIXED = "uncgrasp/offline-qr10-n3-96x128-mixed"
 # Its online counterpart: 3000 online steps of epistemic-adaptive UCB from it, in the MV runs' regime
@@ -57,6 +59,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV_96_MIXED: "offline-mv-n3-96x128-mixed",
     SHIPPED_OFFLINE_MV_96_14K: "offline-mv-n3-96x128-mixed-14k",
     SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
+    SHIPPED_ONLINE_MV_96_14K: "epistemic-adaptive-mv-n3-96x128-14k",
     SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
     SHIPPED_ONLINE_QR_96: "epistemic-adaptive-qr10-n3-96x128",
 }

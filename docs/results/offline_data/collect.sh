@@ -12,6 +12,7 @@ S8=$(run mv8000_c48_008000); S12=$(run mv8000_c48_012000); E8=$(run epi_from8000
 R12=$(run mv8000_c48_012000_rot2)
 A14=$(run mv14000_anneal); A6=$(run shipped_anneal); LT=$(run s12000_labeltilt); PT=$(run s12000_policytilt)
 E14=$(run epi_from14k_s0); F25=$(run epi_f025_s0)
+CL=$(run confirm_labels); C14=$(run confirm_14k); CO=$(run confirm_offline)  # scenes 910061-910120
 FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
 {
   echo "# Paired differences on the 60 held-out scenes (docs/results/online96/paired.py), success and clearing in points"
@@ -43,6 +44,9 @@ FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H
   pair "14k - offline MV (shipped)" $A14 $H60/offline
   pair "shipped + 2000 annealed steps - offline MV (shipped)" $A6 $H60/offline
   pair "shipped + 2000 annealed steps - labels" $A6 $H60/labels_v
+  pair "scenes 910061-910120: 14k - labels" $C14 $CL
+  pair "scenes 910061-910120: offline MV (shipped) - labels" $CO $CL
+  pair "scenes 910061-910120: 14k - offline MV (shipped)" $C14 $CO
   pair "online from 14k (3000 steps, epistemic adaptive, s0) - its start" $E14 $A14
   pair "online from 14k - labels" $E14 $H60/labels_v
   pair "online from 14k - online from the shipped policy, the five 3000-step runs" $E14 $FIVE
@@ -63,4 +67,4 @@ RUNS_ARGS=("offline MV (shipped: 300 bins, float32, 64x64 crops)=$H60/offline"
 $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \
     mv8000_c48_012000 mv8000_c48_012000_rot2 epi_from8000_s0 mv14000_anneal shipped_anneal s12000_labeltilt \
-    s12000_policytilt epi_from14k_s0 epi_f025_s0
+    s12000_policytilt epi_from14k_s0 epi_f025_s0 confirm_labels confirm_14k confirm_offline

@@ -50,6 +50,8 @@ FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H
   pair "online from 14k (3000 steps, epistemic adaptive, s0) - its start" $E14 $A14
   pair "online from 14k - labels" $E14 $H60/labels_v
   pair "online from 14k - online from the shipped policy, the five 3000-step runs" $E14 $FIVE
+  pair "online from 14k - online from the shipped policy (s0, shipped)" $E14 $H60/epi_frames_s0
+  pair "online from 14k - offline MV (shipped)" $E14 $H60/offline
   pair "online, a quarter of the learner steps on frames (s0) - the shipped policy, its start" $F25 $H60/offline
   pair "online, a quarter on frames (s0) - half on frames (s0, shipped)" $F25 $H60/epi_frames_s0
   pair "online, a quarter on frames (s0) - half on frames, the five runs" $F25 $FIVE

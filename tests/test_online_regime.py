@@ -133,3 +133,44 @@ def test_a_bf16_learner_runs_its_forward_under_autocast_and_keeps_float32_weight
     assert learners["bf16"] == pytest.approx(learners["no"], rel=2e-2, abs=2e-3)
     with pytest.raises(ValueError, match="mixed_precision must be one of"):
         learner_module.Learner(0, cfg, None, replay=None, params=None, mixed_precision="fp16")
+
+
+class _InProcessRemote:
+    """A stand-in for Ray's remote-call boundary (`actor.method.remote(...)`, resolved by a patched
+    `ray.get`) over the real ParameterBuffer, so that a learner's restart runs in this process."""
+
+    def __init__(self, target):
+        self._target = target
+
+    def __getattr__(self, name):
+        method = getattr(self._target, name)
+        return type("RemoteMethod", (), {"remote": staticmethod(method)})()
+
+
+@pytest.mark.parametrize("published_step, checkpoint_written", [(12, True), (13, False)])
+def test_a_learner_restarted_at_a_checkpoint_step_deposits_that_checkpoint(monkeypatch, published_step, checkpoint_written):
+    """Killed after publishing a checkpoint step's weights but before depositing its snapshot, a restarted
+    learner resumes at that step and would never deposit it again: the run lost that checkpoint (seen in
+    test_online_run's killed-learner run on a loaded machine). It deposits it on restart; between checkpoint
+    steps it deposits nothing."""
+    import ray
+
+    from lerobot_uncgrasp.online.parameters import ParameterBuffer
+
+    monkeypatch.setattr(ray, "get", lambda refs: refs)
+    cfg = UncGraspConfig(**SMALL, ensemble_size=2)
+    buffer = ParameterBuffer(num_agents=2)
+    torch.manual_seed(0)
+    first = learner_module.Learner(1, cfg, None, replay=None, params=None)
+    buffer.push(0, published_step, {"w": 0})
+    buffer.deposit_snapshot(0, 12, {"w": 0}, {})  # the other agent's learner delivered step 12
+    buffer.push(1, published_step, first._agent_state(0))  # ... this one published its weights, then died
+    restarted = learner_module.Learner(1, cfg, None, replay=None, params=_InProcessRemote(buffer), checkpoint_every=6)
+    assert restarted.restarted and restarted.step == published_step
+    snapshot = buffer.take_snapshot()
+    assert (snapshot is not None) == checkpoint_written
+    if checkpoint_written:
+        step, states = snapshot
+        assert step == 12 and set(states) == {0, 1}
+        for name, value in states[1][0].items():
+            assert torch.equal(value, first._agent_state(0)[name]), name

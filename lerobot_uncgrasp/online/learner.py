@@ -151,6 +151,13 @@ class Learner:
                 self.policy.load_agent_state_dict(self.agents[i] if self.ensemble else 0, state)
             self.restarted = True
             logger.warning("Learner %s restarted at step %d (fresh optimizer state)", self._name, self.step)
+            if self.step % self.checkpoint_every == 0:
+                # Killed between publishing a checkpoint step's weights and depositing its snapshot, it would never
+                # deposit that step again: deposit it now, or the run loses that checkpoint. (A step already
+                # written gets an incomplete second entry, which the driver never takes.)
+                optimizer_states = self.optimizer_states()
+                ray.get([params.deposit_snapshot.remote(j, self.step, self._agent_state(i), optimizer_states[i])
+                         for i, j in enumerate(self.agents)])
         elif optimizer_state_path is not None and Path(optimizer_state_path).is_dir():
             self._load_optimizer(Path(optimizer_state_path))
         self.offline: dict[str, torch.Tensor] | None = None

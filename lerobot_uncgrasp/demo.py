@@ -34,7 +34,7 @@ from lerobot_uncgrasp.eval.pipeline import (
 )
 from lerobot_uncgrasp.eval.plots import plot_per_class
 from lerobot_uncgrasp.eval.run import curve_step_dir
-from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED, SHIPPED_ONLINE_MV_96
+from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_14K, SHIPPED_ONLINE_MV_96_14K
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
 logger = logging.getLogger(__name__)
@@ -62,10 +62,10 @@ SCALES = {
 class DemoConfig:
     output_dir: Path = Path("outputs/demo")
     quick: bool = False  # the quick scale for every field left unset (see SCALES)
-    policy_path: str = SHIPPED_OFFLINE_MV_96_MIXED  # a Hub repo id, a shipped id, or a local pretrained_model folder
+    policy_path: str = SHIPPED_OFFLINE_MV_96_14K  # a Hub repo id, a shipped id, or a local pretrained_model folder
     # The same policy after the paper's 3000 online steps (hours here, so shipped, with the command that
     # made it): evaluated on the same bins, it shows the gain that the demo's few minutes cannot. None: skip.
-    paper_scale_path: str | None = SHIPPED_ONLINE_MV_96
+    paper_scale_path: str | None = SHIPPED_ONLINE_MV_96_14K
     camera_height: int = 480  # the camera the shipped policy was trained with
     camera_width: int = 640
     online_steps: int | None = None  # per learner, at 6 steps per grasp
@@ -197,13 +197,14 @@ def run_demo(cfg: DemoConfig) -> Path:
         "half-widths (Student t).", "",
         f"After {cfg.online_steps} online steps (this run): " + _gain_sentence(finals["offline"], finals[ONLINE_METHOD]),
         *([f"After 3000 online steps (`{cfg.paper_scale_path}`, loaded from `{paper_dir}`; made by the command in "
-           "docs/results/online_frames/report.md, run s0): "
+           "docs/results/offline_data/report.md section 8, run s0): "
            + _gain_sentence(finals["offline"], finals[PAPER_SCALE_METHOD])] if PAPER_SCALE_METHOD in finals else []),
         "The gain needs 3000 online steps per agent with pretraining frames in the learner steps (about 20 min on 2 cores "
         f"at 96×128); this demo runs {cfg.online_steps}, and on {len(seeds)} scenes of {cfg.eval_num_objects} objects a "
-        "95 % interval is wide. On the benchmark's 20 held-out hard scenes of 17 objects (docs/results/retry_area), the "
-        "shipped 3000-step policy gains +8.5 ± 5.2 points of success over the shipped offline one, paired on the same "
-        "scenes, both as they load; five such runs pool to +5.2 ± 2.6 (issue 11).", "",
+        "95 % interval is wide. On the benchmark's 60 held-out hard scenes of 17 objects (docs/results/offline_data, "
+        "section 8), the shipped 3000-step policy gains +7.3 ± 5.0 points of success over the shipped offline one, paired "
+        "on the same scenes, both as they load (one run; from the 4000-step offline policy five runs pooled to "
+        "+4.7 ± 1.7, issue 11).", "",
         "## Results (rates in %)", "", table, "",
         "![final](results/final.png)", "", "![curve](results/curves.png)", "",
         *(["![per class](results/per_class.png)", ""] if per_class else []),

@@ -10,19 +10,19 @@ pytestmark = [pytest.mark.timeout(900), pytest.mark.xdist_group("ray")]  # start
 
 def test_quick_demo_runs_the_whole_loop_from_the_shipped_policy_and_writes_its_report(tmp_path):
     from lerobot_uncgrasp.demo import ONLINE_METHOD, PAPER_SCALE_METHOD, DemoConfig, run_demo
-    from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_MIXED
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_14K
 
     cfg = DemoConfig(output_dir=tmp_path / "demo", quick=True, camera_height=120, camera_width=160)
-    assert cfg.policy_path == SHIPPED_OFFLINE_MV_96_MIXED
+    assert cfg.policy_path == SHIPPED_OFFLINE_MV_96_14K
     report = run_demo(cfg)
     text = report.read_text()
-    assert "pretrained/offline-mv-n3-96x128-mixed" in text  # HF_HUB_OFFLINE=1 in the tests: the shipped copy
+    assert "pretrained/offline-mv-n3-96x128-mixed-14k" in text  # HF_HUB_OFFLINE=1 in the tests: the shipped copy
     for method in ("offline", ONLINE_METHOD, PAPER_SCALE_METHOD, "labels", "oracle", "random"):
         assert f"| {method} |" in text, method
     assert "Online learning changed grasp success by" in text
     assert "50 % of the learner steps on the pretraining frames of 2 bins" in text  # the regime that gains
     assert (tmp_path / "demo" / "frames" / "meta" / "info.json").is_file()
-    assert "pretrained/epistemic-adaptive-mv-n3-96x128" in text  # the paper-scale online policy, shipped too
+    assert "pretrained/epistemic-adaptive-mv-n3-96x128-14k" in text  # the paper-scale online policy, shipped too
     results = json.loads((tmp_path / "demo" / "results" / "results.json").read_text())
     final = results["final"]
     assert 0.0 <= final[ONLINE_METHOD]["grasp_success_rate"] <= 1.0

@@ -155,9 +155,7 @@ class Learner:
                 # Killed between publishing a checkpoint step's weights and depositing its snapshot, it would never
                 # deposit that step again: deposit it now, or the run loses that checkpoint. (A step already
                 # written gets an incomplete second entry, which the driver never takes.)
-                optimizer_states = self.optimizer_states()
-                ray.get([params.deposit_snapshot.remote(j, self.step, self._agent_state(i), optimizer_states[i])
-                         for i, j in enumerate(self.agents)])
+                self._deposit_snapshot()
         elif optimizer_state_path is not None and Path(optimizer_state_path).is_dir():
             self._load_optimizer(Path(optimizer_state_path))
         self.offline: dict[str, torch.Tensor] | None = None
@@ -258,10 +256,16 @@ class Learner:
     def _agent_state(self, i: int) -> dict:
         return cpu_state(self.policy.agent_state_dict(self.agents[i] if self.ensemble else 0))
 
-    def run(self, target_steps: int) -> dict:
-        """Train until `target_steps`, keeping the replay's ratio of steps per grasp."""
+    def _deposit_snapshot(self) -> None:
+        """Every agent's weights and optimizer state at this step, for the driver's checkpoint."""
         import ray
 
+        optimizer_states = self.optimizer_states()
+        ray.get([self.params.deposit_snapshot.remote(j, self.step, self._agent_state(i), optimizer_states[i])
+                 for i, j in enumerate(self.agents)])
+
+    def run(self, target_steps: int) -> dict:
+        """Train until `target_steps`, keeping the replay's ratio of steps per grasp."""
         while self.step < target_steps:
             use_offline = self.offline is not None and self.rng.random() < self.offline_fraction
             t0 = time.perf_counter()
@@ -282,9 +286,7 @@ class Learner:
                 for i, j in enumerate(self.agents):
                     self.params.push.remote(j, self.step, self._agent_state(i), self.last_info)
             if self.step % self.checkpoint_every == 0 or self.step == target_steps:
-                optimizer_states = self.optimizer_states()
-                ray.get([self.params.deposit_snapshot.remote(j, self.step, self._agent_state(i), optimizer_states[i])
-                         for i, j in enumerate(self.agents)])
+                self._deposit_snapshot()
         for j in self.agents:
             self.replay.report_learner_step.remote(j, self.step)
         return {"agent": self.agent, "step": self.step, "wait_s": self.wait_s, "train_s": self.train_s,

@@ -14,6 +14,12 @@ A14=$(run mv14000_anneal); A6=$(run shipped_anneal); LT=$(run s12000_labeltilt);
 E14=$(run epi_from14k_s0); F25=$(run epi_f025_s0)
 CL=$(run confirm_labels); C14=$(run confirm_14k); CO=$(run confirm_offline)  # scenes 910061-910120
 FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
+online_pairs() {  # NAME RUN START: an online run against its start, the labels and the runs from the shipped start
+  pair "$1 (3000 steps, epistemic adaptive, s0) - its start" $2 $3
+  pair "$1 - labels" $2 $H60/labels_v
+  pair "$1 - online from the shipped policy (s0, shipped)" $2 $H60/epi_frames_s0
+  pair "$1 - online from the shipped policy, the five 3000-step runs" $2 $FIVE
+}
 {
   echo "# Paired differences on the 60 held-out scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
@@ -33,10 +39,7 @@ FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H
   pair "12000 steps - labels" $S12 $H60/labels_v
   pair "12000 steps, 2 turns (greedy_rotations 2) - 12000 steps" $R12 $S12
   pair "12000 steps, 2 turns - labels" $R12 $H60/labels_v
-  pair "online from 8000 steps (3000 steps, epistemic adaptive, s0) - its start" $E8 $S8
-  pair "online from 8000 steps - labels" $E8 $H60/labels_v
-  pair "online from 8000 steps - online from the shipped policy (s0, shipped)" $E8 $H60/epi_frames_s0
-  pair "online from 8000 steps - online from the shipped policy, the five 3000-step runs" $E8 $FIVE
+  online_pairs "online from 8000 steps" $E8 $S8
   pair "12000 steps, the policy's pixel + the labels' tilt there - 12000 steps" $LT $S12
   pair "12000 steps, the labels' pixel + the policy's tilt there - labels" $PT $H60/labels_v
   pair "12000 + 2000 annealed steps (14k) - 12000 steps" $A14 $S12
@@ -47,10 +50,7 @@ FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H
   pair "scenes 910061-910120: 14k - labels" $C14 $CL
   pair "scenes 910061-910120: offline MV (shipped) - labels" $CO $CL
   pair "scenes 910061-910120: 14k - offline MV (shipped)" $C14 $CO
-  pair "online from 14k (3000 steps, epistemic adaptive, s0) - its start" $E14 $A14
-  pair "online from 14k - labels" $E14 $H60/labels_v
-  pair "online from 14k - online from the shipped policy, the five 3000-step runs" $E14 $FIVE
-  pair "online from 14k - online from the shipped policy (s0, shipped)" $E14 $H60/epi_frames_s0
+  online_pairs "online from 14k" $E14 $A14
   pair "online from 14k - offline MV (shipped)" $E14 $H60/offline
   pair "online, a quarter of the learner steps on frames (s0) - the shipped policy, its start" $F25 $H60/offline
   pair "online, a quarter on frames (s0) - half on frames (s0, shipped)" $F25 $H60/epi_frames_s0

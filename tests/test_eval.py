@@ -143,6 +143,16 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
     assert list((tmp_path / "pretrained_model" / "maps").glob("*.png"))  # reward + uncertainty maps
     rows = evaluate_curve([(12, str(tiny_checkpoint))], env, [900_001], tmp_path / "curve", progress=False)
     assert rows[0]["step"] == 12 and (tmp_path / "curve" / "curve.png").exists() and (tmp_path / "curve" / "curve.csv").exists()
+    # Side by side in worker processes (the demo's evaluation pool): the same episodes, the same rows.
+    from lerobot_uncgrasp.eval.pipeline import evaluation_pool
+
+    with evaluation_pool(2) as pool:
+        side_by_side = evaluate_curve([(6, str(tiny_checkpoint)), (12, str(tiny_checkpoint))], env, [900_001],
+                                      tmp_path / "curve_pool", progress=False, executor=pool)
+    assert [r["step"] for r in side_by_side] == [6, 12]
+    for row in side_by_side:
+        assert {k: row[k] for k in ("attempts", "successes", "objects_removed")} == {
+            k: rows[0][k] for k in ("attempts", "successes", "objects_removed")}
 
 
 def test_cli_evaluates_the_oracle(tmp_path):

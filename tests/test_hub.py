@@ -413,3 +413,43 @@ def test_a_fine_tune_is_staged_without_the_local_folder_of_its_base(checkpoint, 
     assert json.loads((staged / "config.json").read_text())["pretrained_path"] is None
     assert json.loads((staged / "train_config.json").read_text())["policy"]["pretrained_path"] == "user/base-policy"
     assert str(tmp_path) not in "".join(p.read_text() for p in staged.glob("*.json"))
+
+
+def test_an_online_checkpoint_is_staged_without_its_run_folders_and_names_a_shipped_base_by_repo_id(checkpoint, tmp_path):
+    """uncgrasp-online writes its run's `output_dir`, the pretraining frames' `offline_dataset_root` and the
+    base policy's folder into online_config.json: staged, the folders are null and a shipped base is its repo id."""
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_14K, SHIPPED_CHECKPOINTS, shipped_dir
+
+    src = find_pretrained_model(checkpoint)
+    frames = tmp_path / "runs" / "frames"
+    frames.mkdir(parents=True)
+    shipped_base = shipped_dir() / SHIPPED_CHECKPOINTS[SHIPPED_OFFLINE_MV_96_14K]
+    online = {"output_dir": str(tmp_path / "runs" / "online"), "offline_dataset_root": str(frames), "offline_fraction": 0.5,
+              "policy": {"type": "uncgrasp", "pretrained_path": str(shipped_base)}}
+    (src / "online_config.json").write_text(json.dumps(online))
+    staged = json.loads((stage_checkpoint(checkpoint, tmp_path / "stage", "user/online") / "online_config.json").read_text())
+    assert staged["output_dir"] is None and staged["offline_dataset_root"] is None and staged["offline_fraction"] == 0.5
+    assert staged["policy"]["pretrained_path"] == SHIPPED_OFFLINE_MV_96_14K
+
+
+def test_no_shipped_checkpoint_names_a_folder_of_the_machine_that_made_it():
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_CHECKPOINTS, shipped_dir
+
+    def strings(value):
+        if isinstance(value, dict):
+            for v in value.values():
+                yield from strings(v)
+        elif isinstance(value, list):
+            for v in value:
+                yield from strings(v)
+        elif isinstance(value, str):
+            yield value
+
+    for folder in SHIPPED_CHECKPOINTS.values():
+        for path in [shipped_dir() / folder / name for name in ("config.json", "train_config.json", "online_config.json")]:
+            if not path.is_file():
+                continue
+            config = json.loads(path.read_text())
+            local = [s for s in strings(config) if s.startswith(("/", "outputs/", "pretrained/"))]
+            assert not local, (path, local)
+            assert config.get("output_dir") is None and config.get("offline_dataset_root") is None, path

@@ -123,3 +123,8 @@ def test_oracle_predicts_a_seal_the_attempt_finds_on_a_hard_bin(scene):
         predicted.append(chosen.predicted_hold)
         held.append(outcome.success)
     assert all(predicted) and sum(held) >= 2, (predicted, held)
+
+
+def test_a_transparent_bin_holds_only_transparent_objects(scene):
+    scene.reset(seed=3, object_set="transparent", num_objects=4)
+    assert scene.objects_by_class("present") == {"transparent": 4}

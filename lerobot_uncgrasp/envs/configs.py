@@ -24,7 +24,7 @@ from lerobot_uncgrasp.constants import ACTION, ENV_HEIGHT, ENV_MASK, OBS_COLOR, 
 from lerobot_uncgrasp.robot.config import FrankaSuctionCellConfig, SuctionCellConfig
 
 BIN_ENV_TYPE = "uncgrasp_bin"
-BIN_TASKS = ("regular", "hard", "mixed")  # the twin's object sets
+BIN_TASKS = ("regular", "hard", "mixed", "transparent")  # the twin's object sets
 CELL_ENV_TYPE = "uncgrasp_cell"
 CELL_ROBOT_TYPES = ("franka_suction_cell", "franka_suction_cell_sim")
 # Entry points by name: registering the gym ids imports neither the simulator nor the robot drivers.
@@ -108,7 +108,7 @@ class UncGraspBinEnvConfig(EnvConfig):
     The defaults are the paper's evaluation bin (17 hard objects, 25 attempts), so a command that
     overrides only, say, `--env.camera_width` still evaluates on it."""
 
-    task: str | None = "hard"  # regular | hard | mixed
+    task: str | None = "hard"  # regular | hard | mixed | transparent
     fps: int = 2
     mode: str = "floating"  # floating (mocap cup) | arm (robosuite Panda + OSC)
     num_objects: int = 17  # objects dropped per scene (the paper's evaluation scenes)

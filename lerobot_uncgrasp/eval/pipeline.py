@@ -7,10 +7,12 @@ online runs (`run_online`) -> evaluation (`evaluate`, `evaluate_curve`) -> table
 
 import json
 import logging
+import multiprocessing
 import os
 import shutil
 import subprocess
 import sys
+from concurrent.futures import Executor, ProcessPoolExecutor
 from pathlib import Path
 
 from lerobot_uncgrasp.eval.plots import plot_bars, plot_curves
@@ -113,6 +115,20 @@ def evaluated_with(metrics: dict, env_cfg, scene_seeds: list[int], repeats: int)
             and metrics.get("num_objects") == env_cfg.num_objects and metrics.get("max_attempts") == env_cfg.max_attempts)
 
 
+def _one_torch_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def evaluation_pool(workers: int) -> ProcessPoolExecutor:
+    """`workers` processes for evaluations side by side (`executor.submit(cached_evaluate, ...)`), one
+    torch thread each: an evaluation is mostly simulation, one core's work, so two of them on two cores
+    take the time of one. Spawned, not forked: the parent may hold Ray or torch threads."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_one_torch_thread)
+
+
 def cached_evaluate(out: Path, policy_path: str, env_cfg, scene_seeds: list[int], repeats: int = 1, label: str | None = None) -> dict:
     """`evaluate` into `out`, or its stored metrics.json if that used the same protocol."""
     from lerobot_uncgrasp.eval.run import evaluate
@@ -124,9 +140,10 @@ def cached_evaluate(out: Path, policy_path: str, env_cfg, scene_seeds: list[int]
     return evaluate(str(policy_path), env_cfg, scene_seeds, out, repeats, map_scenes=1, label=label)
 
 
-def cached_curve(out: Path, run_dir: Path, env_cfg, scene_seeds: list[int], repeats: int = 1, method: str = "policy") -> list[dict]:
+def cached_curve(out: Path, run_dir: Path, env_cfg, scene_seeds: list[int], repeats: int = 1, method: str = "policy",
+                 executor: Executor | None = None) -> list[dict]:
     """`evaluate_curve` over every checkpoint of an online run (rows.json in `out`), reusing the
-    stored rows if they cover the same checkpoints under the same protocol."""
+    stored rows if they cover the same checkpoints under the same protocol; side by side in `executor`."""
     from lerobot_uncgrasp.eval.run import evaluate_curve
     from lerobot_uncgrasp.online.checkpoint import list_checkpoints
 
@@ -136,7 +153,8 @@ def cached_curve(out: Path, run_dir: Path, env_cfg, scene_seeds: list[int], repe
     if rows and [r["step"] for r in rows] == [s for s, _ in checkpoints] and all(
             evaluated_with(r, env_cfg, scene_seeds, repeats) for r in rows):
         return rows
-    rows = evaluate_curve([(s, str(p)) for s, p in checkpoints], env_cfg, scene_seeds, out, repeats, map_scenes=1, method=method)
+    rows = evaluate_curve([(s, str(p)) for s, p in checkpoints], env_cfg, scene_seeds, out, repeats, map_scenes=1, method=method,
+                          executor=executor)
     rows_path.write_text(json.dumps(rows, indent=2))
     return rows
 

@@ -20,6 +20,7 @@ would change the greedy choice, the agents' spread at the chosen pixel, refusals
 import json
 import logging
 import re
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -376,15 +377,24 @@ def curve_step_dir(output_dir: Path, step: int) -> Path:
     return Path(output_dir) / f"step_{step:06d}"
 
 
+def curve_row(step: int, metrics: dict) -> dict:
+    """One learning-curve row: the checkpoint's step and its scalar metrics (diagnostics prefixed diag_)."""
+    return {"step": step, **{k: v for k, v in metrics.items() if k not in ("per_episode", "per_class", "calibration", "diagnostics")},
+            **{f"diag_{k}": v for k, v in metrics.get("diagnostics", {}).items()}}
+
+
 def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds: list[int], output_dir: Path,
-                   repeats: int = 1, map_scenes: int = 1, device: str = "cpu", method: str = "policy", progress: bool = True) -> list[dict]:
-    """Evaluate (step, checkpoint) pairs: a learning curve; writes curve.csv and curve.png."""
-    rows = []
-    for step, path in paths:
-        m = evaluate(path, env_cfg, scene_seeds, curve_step_dir(output_dir, step), repeats, map_scenes,
-                     label=f"{method} step {step}", device=device, progress=progress)
-        rows.append({"step": step, **{k: v for k, v in m.items() if k not in ("per_episode", "per_class", "calibration", "diagnostics")},
-                     **{f"diag_{k}": v for k, v in m.get("diagnostics", {}).items()}})
+                   repeats: int = 1, map_scenes: int = 1, device: str = "cpu", method: str = "policy", progress: bool = True,
+                   executor: Executor | None = None) -> list[dict]:
+    """Evaluate (step, checkpoint) pairs: a learning curve; writes curve.csv and curve.png. With an
+    `executor` (e.g. `eval.pipeline.evaluation_pool`) the checkpoints are evaluated side by side."""
+    jobs = [(step, (path, env_cfg, scene_seeds, curve_step_dir(output_dir, step), repeats, map_scenes),
+             dict(label=f"{method} step {step}", device=device, progress=progress)) for step, path in paths]
+    if executor is None:
+        metrics = [evaluate(*args, **kwargs) for _, args, kwargs in jobs]
+    else:
+        metrics = [f.result() for f in [executor.submit(evaluate, *args, **kwargs) for _, args, kwargs in jobs]]
+    rows = [curve_row(step, m) for (step, _, _), m in zip(jobs, metrics, strict=True)]
     write_rows_csv(Path(output_dir) / "curve.csv", rows)
     plot_curves(Path(output_dir) / "curve.png", {method: rows})
     return rows

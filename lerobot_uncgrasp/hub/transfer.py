@@ -28,6 +28,7 @@ logger = logging.getLogger(__name__)
 
 CHECKPOINT_PATTERNS = ("*.json", "*.safetensors", "*.md", "*.yaml")
 TRAIN_CONFIG = "train_config.json"  # lerobot-train's config beside the weights
+ONLINE_CONFIG = "online_config.json"  # uncgrasp-online's
 DATASET_REQUIRED = ("meta/info.json",)
 SHIPPED_RETRIES = 1  # at most this many retries before a shipped repo id falls back to its shipped copy
 
@@ -67,11 +68,13 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
         for f in src.glob(pattern):
             if f.is_file() and f.name != "README.md":
                 shutil.copy2(f, out / f.name)
-    if (out / TRAIN_CONFIG).is_file():
-        (out / TRAIN_CONFIG).write_text(json.dumps(portable_train_config(_read_json(out / TRAIN_CONFIG)), indent=4))
+    for run_config in (TRAIN_CONFIG, ONLINE_CONFIG):
+        if (out / run_config).is_file():
+            (out / run_config).write_text(json.dumps(portable_run_config(_read_json(out / run_config)), indent=4))
     policy_config = _read_json(out / "config.json")
     if _is_local_path(policy_config.get("pretrained_path")):
-        (out / "config.json").write_text(json.dumps({**policy_config, "pretrained_path": None}, indent=4))
+        base = portable_pretrained_path(policy_config["pretrained_path"])
+        (out / "config.json").write_text(json.dumps({**policy_config, "pretrained_path": base}, indent=4))
     if metrics:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
     # A lerobot-train / uncgrasp-online checkpoint keeps its step (and the online run's state) beside pretrained_model/.
@@ -83,18 +86,32 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
     return out
 
 
-def portable_train_config(config: dict) -> dict:
-    """A `train_config.json` as it may be published: the publisher's local folders (the dataset's
-    `root`, the run's `output_dir`, a fine-tune's local base model) become null, so that the dataset
-    resolves by its repo id. A base model named by a Hub repo id stays."""
+def portable_run_config(config: dict) -> dict:
+    """A run's `train_config.json` (lerobot-train) or `online_config.json` (uncgrasp-online) as it may be
+    published: the publisher's local folders (the dataset's `root`, the online run's `offline_dataset_root`,
+    the run's `output_dir`) become null, so that a dataset resolves by its repo id, and a local base model
+    becomes its Hub repo id when it is a shipped checkpoint, else null. A Hub repo id stays."""
     out = dict(config)
     if isinstance(out.get("dataset"), dict) and out["dataset"].get("root") is not None:
         out["dataset"] = {**out["dataset"], "root": None}
-    if out.get("output_dir") is not None:
-        out["output_dir"] = None
+    for key in ("output_dir", "offline_dataset_root"):
+        if out.get(key) is not None:
+            out[key] = None
     if isinstance(out.get("policy"), dict) and _is_local_path(out["policy"].get("pretrained_path")):
-        out["policy"] = {**out["policy"], "pretrained_path": None}
+        out["policy"] = {**out["policy"], "pretrained_path": portable_pretrained_path(out["policy"]["pretrained_path"])}
     return out
+
+
+def portable_pretrained_path(path: str) -> str | None:
+    """A local base model as a published config may name it: the Hub repo id of a shipped checkpoint's
+    folder, else None (a folder of the publisher's machine means nothing elsewhere)."""
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_CHECKPOINTS, shipped_dir
+
+    resolved = Path(path).resolve()
+    for repo_id, folder in SHIPPED_CHECKPOINTS.items():
+        if resolved == (shipped_dir() / folder).resolve():
+            return repo_id
+    return None
 
 
 def _is_local_path(value) -> bool:

@@ -49,7 +49,10 @@ LEMON_SCALE = 1.4
 # minimum convex workpiece radius of 25 mm (sim/README.md, "Seal limits").
 MIN_CURVED_RADIUS = 0.0255
 HARD_KINDS = ("clear_box", "clear_cylinder", "ball", "capsule", "bottle", "l_block", "t_block", "lemon")
-OBJECT_SETS = {"regular": REGULAR_KINDS, "hard": HARD_KINDS, "mixed": REGULAR_KINDS + HARD_KINDS}
+TRANSPARENT_KINDS = ("clear_box", "clear_cylinder")
+# "transparent": the hard class that the D415's depth misses and the heuristic labels therefore fail on.
+OBJECT_SETS = {"regular": REGULAR_KINDS, "hard": HARD_KINDS, "mixed": REGULAR_KINDS + HARD_KINDS,
+               "transparent": TRANSPARENT_KINDS}
 TEXTURES = ("WoodLight", "WoodRed", "WoodBlue", "PlasterCream", "Ceramic", "Clay", "FeltGray", "Brass")
 
 

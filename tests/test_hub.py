@@ -418,7 +418,7 @@ def test_a_fine_tune_is_staged_without_the_local_folder_of_its_base(checkpoint, 
 def test_an_online_checkpoint_is_staged_without_its_run_folders_and_names_a_shipped_base_by_repo_id(checkpoint, tmp_path):
     """uncgrasp-online writes its run's `output_dir`, the pretraining frames' `offline_dataset_root` and the
     base policy's folder into online_config.json: staged, the folders are null and a shipped base is its repo id."""
-    from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_14K, SHIPPED_CHECKPOINTS, shipped_dir
+    from lerobot_uncgrasp.hub.shipped import SHIPPED_CHECKPOINTS, SHIPPED_OFFLINE_MV_96_14K, shipped_dir
 
     src = find_pretrained_model(checkpoint)
     frames = tmp_path / "runs" / "frames"

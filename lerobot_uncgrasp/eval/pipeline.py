@@ -189,11 +189,12 @@ RESULT_COLUMNS = [
 
 def write_comparison(out_dir: Path, finals: dict[str, dict], curves: dict[str, list[dict]], title: str,
                      references: dict[str, dict] | None = None) -> str:
-    """results.json, bars.png, curves.png and the Markdown table of one comparison; returns the table."""
+    """results.json, final.png, curves.png and the Markdown table of one comparison; returns the table.
+    The plots' error bars and bands are the table's: 95 % confidence intervals."""
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").write_text(json.dumps({"final": finals, "curves": curves}, indent=2, default=str))
-    plot_bars(out_dir / "final.png", finals, title=title)
+    plot_bars(out_dir / "final.png", finals, title=f"{title} (95 % CI)", error="ci95")
     if curves:
-        plot_curves(out_dir / "curves.png", curves, title=title, references=references)
+        plot_curves(out_dir / "curves.png", curves, title=f"{title} (95 % CI)", references=references, band="ci95")
     rows = [{"method": m, **{k: v for k, v in r.items() if k != "method"}} for m, r in finals.items()]
     return markdown_table(rows, RESULT_COLUMNS)

@@ -55,15 +55,15 @@ TASK_NOTES = {
         "The bins hold transparent objects (clear boxes and jars), the hard class whose depth the D415 misses: the "
         "heuristic labels that the offline policy learned from misjudge them, so this is where online learning has "
         "the most to correct, and where a few minutes of it show. On the benchmark's 60 held-out hard scenes of 17 "
-        "mixed hard objects (docs/results/offline_data, section 8), the shipped 3000-step policy's grasps on transparent "
-        "objects succeed 82.8 % of the time against its offline start's 47.6 % (pooled), while its success over all "
-        "classes gains +7.3 ± 5.0 points, paired: the gain on mixed hard bins takes the paper's 3000 steps (about 20 "
-        "min on 2 cores), and separating 10 points there would take about 60 scenes of 17 objects per policy."),
+        "mixed hard objects (docs/results/offline_data, sections 8-9), three 3000-step runs from this policy raise the "
+        "success of its grasps on transparent objects from 47.6 % to 74.2 % (pooled), and its success over all classes "
+        "by +4.9 ± 2.7 points (paired, 3 runs × 60 scenes): on mixed bins the gain is smaller and takes the paper's "
+        "3000 steps (10-12 min alone on 2 cores)."),
     "hard": (
         "The bins hold the hard set (transparent, curved and irregular objects). On the benchmark's 60 held-out hard "
-        "scenes of 17 objects (docs/results/offline_data, section 8), the shipped 3000-step policy gains +7.3 ± 5.0 "
-        "points of success over its offline start, paired; that gain takes the paper's 3000 steps (about 20 min on 2 "
-        "cores), and a few scenes of a few hundred steps cannot separate it from the noise."),
+        "scenes of 17 objects (docs/results/offline_data, sections 8-9), three 3000-step runs from the shipped offline "
+        "policy gain +4.9 ± 2.7 points of success over it, paired; that gain takes the paper's 3000 steps (10-12 min "
+        "alone on 2 cores), and a few hundred steps on a few scenes cannot separate it from the noise."),
 }
 
 # The scale of the fields left unset (None): the demo's, or with --quick a smoke test of the whole loop.

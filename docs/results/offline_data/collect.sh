@@ -14,6 +14,7 @@ A14=$(run mv14000_anneal); A6=$(run shipped_anneal); LT=$(run s12000_labeltilt);
 E14=$(run epi_from14k_s0); F25=$(run epi_f025_s0)
 E14_1=$(run epi_from14k_s1); E14_2=$(run epi_from14k_s2); SAC14=$(run sac_from14k_s0); FIX14=$(run fixed_from14k_s0)
 E14_ALL=$E14,$E14_1,$E14_2  # session 21: three seeds of the shipped online recipe from 14k
+E14_HALF=$(run epi_from14k_s0_001500),$(run epi_from14k_s1_001500),$(run epi_from14k_s2_001500)  # their 1500-step checkpoints
 CL=$(run confirm_labels); C14=$(run confirm_14k); CO=$(run confirm_offline)  # scenes 910061-910120
 FIVE=$H60/epi_frames_s0,$H60/epi_frames_s1,$H60/epi_frames_s2,$H60/epi_ens_s0,$H60/epi_ens_s1
 online_pairs() {  # NAME RUN START: an online run against its start, the labels and the runs from the shipped start
@@ -63,6 +64,10 @@ online_pairs() {  # NAME RUN START: an online run against its start, the labels 
   pair "online from 14k, three seeds - labels" $E14_ALL $H60/labels_v
   pair "online from 14k, three seeds - offline MV (shipped)" $E14_ALL $H60/offline
   pair "online from 14k, three seeds - online from the shipped policy, the five 3000-step runs" $E14_ALL $FIVE
+  pair "online from 14k, three seeds, 1500 steps - its start" $E14_HALF $A14
+  pair "online from 14k, s0: 3000 - 1500 steps" $E14 $(run epi_from14k_s0_001500)
+  pair "online from 14k, s1: 3000 - 1500 steps" $E14_1 $(run epi_from14k_s1_001500)
+  pair "online from 14k, s2: 3000 - 1500 steps" $E14_2 $(run epi_from14k_s2_001500)
   pair "sac from 14k (s0) - its start" $SAC14 $A14
   pair "epistemic fixed from 14k (s0) - its start" $FIX14 $A14
   pair "online from 14k, three seeds - sac from 14k (s0)" $E14_ALL $SAC14
@@ -84,6 +89,7 @@ $PY docs/results/twin/make_report.py --runs "${RUNS_ARGS[@]}" --out $D
 keep_metrics $D $EVAL mv900_bf16_c48 mv8000_c48_002000 mv8000_c48_004000 mv8000_c48_006000 mv8000_c48_008000 \
     mv8000_c48_012000 mv8000_c48_012000_rot2 epi_from8000_s0 mv14000_anneal shipped_anneal s12000_labeltilt \
     s12000_policytilt epi_from14k_s0 epi_f025_s0 confirm_labels confirm_14k confirm_offline \
-    epi_from14k_s1 epi_from14k_s2 sac_from14k_s0 fixed_from14k_s0
+    epi_from14k_s1 epi_from14k_s2 sac_from14k_s0 fixed_from14k_s0 epi_from14k_s0_001500 epi_from14k_s1_001500 \
+    epi_from14k_s2_001500
 [ -n "$2" ] && keep_runs $D $2 epi_from14k_s1 epi_from14k_s2 sac_from14k_s0 fixed_from14k_s0
 true

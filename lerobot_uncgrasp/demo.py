@@ -36,7 +36,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     write_comparison,
 )
 from lerobot_uncgrasp.eval.plots import plot_per_class
-from lerobot_uncgrasp.eval.run import curve_step_dir
+from lerobot_uncgrasp.eval.run import curve_row, curve_step_dir
 from lerobot_uncgrasp.hub.shipped import SHIPPED_OFFLINE_MV_96_14K, SHIPPED_ONLINE_MV_96_14K
 from lerobot_uncgrasp.hub.transfer import resolve_pretrained
 
@@ -206,7 +206,7 @@ def run_demo(cfg: DemoConfig) -> Path:
         curve_dir = out / "eval" / "online_curve"
         rows = cached_curve(curve_dir, online_dir, eval_env, seeds, method=ONLINE_METHOD, executor=pool)
         timings["3. online checkpoints on the same bins, side by side"] = time.time() - t
-    curve = [{"step": 0, **{k: v for k, v in finals["offline"].items() if k != "per_episode"}}, *rows]
+    curve = [curve_row(0, finals["offline"]), *rows]
     # The last checkpoint's own metrics, with its episodes, so that it pairs with the offline policy scene by scene.
     finals[ONLINE_METHOD] = json.loads((curve_step_dir(curve_dir, rows[-1]["step"]) / "metrics.json").read_text())
 

@@ -27,7 +27,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     train_offline,
     write_comparison,
 )
-from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS
+from lerobot_uncgrasp.eval.run import DEFAULT_SCENE_SEEDS, curve_row
 
 logger = logging.getLogger(__name__)
 
@@ -153,8 +153,7 @@ class Experiment:
     def curve(self, name: str, run_dir: Path, offline_metrics: dict) -> list[dict]:
         rows = cached_curve(self.root / "eval" / f"{name}_curve", run_dir, self.eval_env, self.cfg.eval_scene_seeds,
                             self.cfg.eval_repeats, method=name)
-        start = {"step": 0, **{k: v for k, v in offline_metrics.items() if k != "per_episode"}}
-        return [start, *rows]
+        return [curve_row(0, offline_metrics), *rows]
 
     def report(self, title: str, sections: list[tuple[str, str]]) -> Path:
         c = self.cfg

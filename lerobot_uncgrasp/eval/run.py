@@ -22,6 +22,7 @@ import logging
 import re
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -388,13 +389,13 @@ def evaluate_curve(paths: list[tuple[int, str]], env_cfg: EnvConfig, scene_seeds
                    executor: Executor | None = None) -> list[dict]:
     """Evaluate (step, checkpoint) pairs: a learning curve; writes curve.csv and curve.png. With an
     `executor` (e.g. `eval.pipeline.evaluation_pool`) the checkpoints are evaluated side by side."""
-    jobs = [(step, (path, env_cfg, scene_seeds, curve_step_dir(output_dir, step), repeats, map_scenes),
-             dict(label=f"{method} step {step}", device=device, progress=progress)) for step, path in paths]
+    jobs = [partial(evaluate, path, env_cfg, scene_seeds, curve_step_dir(output_dir, step), repeats, map_scenes,
+                    label=f"{method} step {step}", device=device, progress=progress) for step, path in paths]
     if executor is None:
-        metrics = [evaluate(*args, **kwargs) for _, args, kwargs in jobs]
+        metrics = [job() for job in jobs]
     else:
-        metrics = [f.result() for f in [executor.submit(evaluate, *args, **kwargs) for _, args, kwargs in jobs]]
-    rows = [curve_row(step, m) for (step, _, _), m in zip(jobs, metrics, strict=True)]
+        metrics = [future.result() for future in [executor.submit(job) for job in jobs]]
+    rows = [curve_row(step, m) for (step, _), m in zip(paths, metrics, strict=True)]
     write_rows_csv(Path(output_dir) / "curve.csv", rows)
     plot_curves(Path(output_dir) / "curve.png", {method: rows})
     return rows

@@ -72,9 +72,9 @@ def stage_checkpoint(checkpoint: str | Path, out_dir: str | Path, repo_id: str, 
         if (out / run_config).is_file():
             (out / run_config).write_text(json.dumps(portable_run_config(_read_json(out / run_config)), indent=4))
     policy_config = _read_json(out / "config.json")
-    if _is_local_path(policy_config.get("pretrained_path")):
-        base = portable_pretrained_path(policy_config["pretrained_path"])
-        (out / "config.json").write_text(json.dumps({**policy_config, "pretrained_path": base}, indent=4))
+    portable = portable_policy_config(policy_config)
+    if portable != policy_config:
+        (out / "config.json").write_text(json.dumps(portable, indent=4))
     if metrics:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
     # A lerobot-train / uncgrasp-online checkpoint keeps its step (and the online run's state) beside pretrained_model/.
@@ -97,9 +97,16 @@ def portable_run_config(config: dict) -> dict:
     for key in ("output_dir", "offline_dataset_root"):
         if out.get(key) is not None:
             out[key] = None
-    if isinstance(out.get("policy"), dict) and _is_local_path(out["policy"].get("pretrained_path")):
-        out["policy"] = {**out["policy"], "pretrained_path": portable_pretrained_path(out["policy"]["pretrained_path"])}
+    if isinstance(out.get("policy"), dict):
+        out["policy"] = portable_policy_config(out["policy"])
     return out
+
+
+def portable_policy_config(policy: dict) -> dict:
+    """A policy config (config.json, or a run config's `policy`) whose `pretrained_path` names no local folder."""
+    if not _is_local_path(policy.get("pretrained_path")):
+        return policy
+    return {**policy, "pretrained_path": portable_pretrained_path(policy["pretrained_path"])}
 
 
 def portable_pretrained_path(path: str) -> str | None:

@@ -18,19 +18,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
 from run_scenes import saved_episodes  # noqa: E402
 
-from lerobot_uncgrasp.eval.metrics import aggregate, ci95  # noqa: E402
+from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate  # noqa: E402
 
-COUNTS = ("attempts", "successes", "objects_total", "objects_removed", "refused", "errors")
+def episode_of_row(row) -> EpisodeResult:
+    """A scene's row of a metrics.json (`EpisodeResult.row()`) back as an episode, without its attempts' classes."""
+    fields = {k: getattr(row, k) for k in EpisodeResult.__dataclass_fields__ if hasattr(row, k)}
+    return EpisodeResult(**{**fields, "objects_picked": row.objects_removed})
 
 
-def pool_rows(folders: tuple[str, ...], rows: list) -> dict:
-    """metrics.json's overall numbers from per-scene rows, and per class the summed counts of each folder's metrics."""
-    out = {}
-    for name in ("grasp_success_rate", "clearing_rate"):
-        values = [getattr(r, name) for r in rows]
-        out[name], out[f"{name}_ci95"] = sum(values) / len(values), ci95(values)
-    out.update({k: sum(getattr(r, k) for r in rows) for k in COUNTS}, episodes=len(rows))
-    out["pooled_grasp_success_rate"] = out["successes"] / out["attempts"] if out["attempts"] else 0.0
+def pooled_per_class(folders: tuple[str, ...]) -> dict[str, dict]:
+    """Per class, the folders' metrics.json counts summed, with their pooled rates (no interval: a scene's row does
+    not say which class each attempt was aimed at)."""
     per_class: dict[str, dict] = {}
     for folder in folders:
         for cls, m in json.loads((Path(folder) / "metrics.json").read_text()).get("per_class", {}).items():
@@ -42,13 +40,16 @@ def pool_rows(folders: tuple[str, ...], rows: list) -> dict:
         m["pooled_clearing_rate"] = m["objects_removed"] / m["objects_total"] if m["objects_total"] else float("nan")
         m.update(grasp_success_rate=m["pooled_grasp_success_rate"], clearing_rate=m["pooled_clearing_rate"],
                  grasp_success_rate_ci95=float("nan"), clearing_rate_ci95=float("nan"))
-    return {**out, "per_class": per_class, "per_episode": [vars(r) for r in rows]}
+    return per_class
 
 
 def main(out: str, *folders: str) -> None:
     episodes = [e for f in folders for _, e in sorted(saved_episodes(f).items())]
-    from_rows = any(not hasattr(e, "attempt_classes") for e in episodes)
-    metrics = {"sources": list(folders), **(pool_rows(folders, episodes) if from_rows else aggregate(episodes))}
+    if any(not hasattr(e, "attempt_classes") for e in episodes):  # some folders keep only their metrics.json
+        metrics = {**aggregate([episode_of_row(e) for e in episodes]), "per_class": pooled_per_class(folders)}
+    else:
+        metrics = aggregate(episodes)
+    metrics = {"sources": list(folders), **metrics}
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print(f"{len(episodes)} episodes: success {100 * metrics['grasp_success_rate']:.1f} ± "

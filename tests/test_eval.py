@@ -43,6 +43,26 @@ def test_a_paired_difference_takes_the_same_scenes_and_only_those():
     assert paired_difference(before, run({5: (4, 1)}))[2] == 0
 
 
+def test_saved_episodes_come_from_the_pickles_or_else_from_the_rows_a_report_keeps(tmp_path):
+    import pickle
+
+    from lerobot_uncgrasp.eval.metrics import saved_episodes
+
+    episodes = [EpisodeResult(scene_seed=s, repeat=0, attempts=4, successes=k, objects_total=4, objects_remaining=4 - k)
+                for s, k in ((7, 1), (3, 4))]
+    full, kept = tmp_path / "full", tmp_path / "kept"
+    (full / "episodes").mkdir(parents=True)
+    kept.mkdir()
+    for e in episodes:
+        (full / "episodes" / f"{e.scene_seed}.pkl").write_bytes(pickle.dumps(e))
+    (kept / "metrics.json").write_text(json.dumps(aggregate(episodes)))
+    from_pickles, from_rows = saved_episodes(full), saved_episodes(kept)
+    assert sorted(from_pickles) == sorted(from_rows) == [3, 7]
+    assert isinstance(from_pickles[7], EpisodeResult) and not hasattr(from_rows[7], "attempt_classes")
+    assert [from_rows[s].grasp_success_rate for s in (3, 7)] == [from_pickles[s].grasp_success_rate for s in (3, 7)] == [1.0, 0.25]
+    assert saved_episodes(tmp_path / "absent") == {}
+
+
 def test_per_class_and_calibration_by_hand():
     from lerobot_uncgrasp.eval.metrics import ci95
 

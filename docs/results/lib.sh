@@ -2,7 +2,7 @@
 # the evaluations and online runs it cites. Run from the repository root.
 #   have BASE NAME...              BASE/NAME for each NAME with BASE/NAME/metrics.json
 #   pair LABEL A B                 "- LABEL: " and docs/results/online96/paired.py's line for A against B (evaluation
-#                                  folders, or comma lists of them); nothing when one of them has no metrics.json
+#                                  folders, or comma lists of them); nothing when one is empty or has no metrics.json
 #   keep_metrics D BASE [NAME...]  BASE/NAME/metrics.json -> D/metrics/NAME/; without NAMEs, every NAME one or two
 #                                  folders deep under BASE that has one (pooled/sac, curve/epi_s0_000500, ...)
 #   keep_runs D BASE NAME...       BASE/NAME/online_summary.json -> D/runs/NAME/
@@ -18,6 +18,7 @@ have() {
 }
 pair() {
   local folder
+  [ -n "$2" ] && [ -n "$3" ] || return 0
   for folder in ${2//,/ } ${3//,/ }; do [ -f "$folder/metrics.json" ] || return 0; done
   echo "- $1: $(.venv/bin/python docs/results/online96/paired.py "$2" "$3" | tr '\n' ' ')"
 }

@@ -12,10 +12,13 @@ object class (regular, transparent, curved, irregular) where the env reports it 
 from __future__ import annotations
 
 import csv
+import json
 import math
+import pickle
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -215,6 +218,18 @@ def aggregate(episodes: list[EpisodeResult]) -> dict:
         **extra,
         "per_episode": [e.row() for e in episodes],
     }
+
+
+def saved_episodes(out: Path | str) -> dict[int, object]:
+    """The `EpisodeResult`s saved under OUT/episodes/ by `docs/results/twin/run_scenes.py`, by scene seed. A folder with only
+    its metrics.json (what the reports keep under docs/results/*/metrics/) gives each scene's row of it instead:
+    its counts, success and clearing, enough to pair evaluations (docs/results/online96/paired.py)."""
+    found = {int(p.stem): pickle.loads(p.read_bytes()) for p in Path(out, "episodes").glob("*.pkl")}
+    metrics = Path(out, "metrics.json")
+    if found or not metrics.is_file():
+        return found
+    rows = json.loads(metrics.read_text()).get("per_episode", [])
+    return {int(row["scene_seed"]): SimpleNamespace(**row) for row in rows if row.get("repeat", 0) == 0}
 
 
 def write_episodes_csv(path: Path, episodes: list[EpisodeResult], extra: dict | None = None) -> None:

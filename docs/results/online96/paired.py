@@ -11,12 +11,8 @@ one difference per scene.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
-from run_scenes import saved_episodes  # noqa: E402
-
-from lerobot_uncgrasp.eval.metrics import ci95  # noqa: E402
+from lerobot_uncgrasp.eval.metrics import ci95, saved_episodes
 
 METRICS = ("grasp_success_rate", "clearing_rate")
 
@@ -27,6 +23,9 @@ def scene_means(runs: list[dict], scenes: list, name: str) -> list[float]:
 
 def main(a: str, b: str) -> None:
     runs_a, runs_b = [saved_episodes(f) for f in a.split(",")], [saved_episodes(f) for f in b.split(",")]
+    for folder, episodes in zip(a.split(",") + b.split(","), runs_a + runs_b, strict=True):
+        if not episodes:
+            sys.exit(f"{folder!r} holds no evaluation (neither episodes/*.pkl nor a metrics.json with per_episode rows)")
     for name in METRICS:
         if len(runs_b) == 1:
             d = [getattr(ea[s], name) - getattr(runs_b[0][s], name) for ea in runs_a for s in sorted(set(ea) & set(runs_b[0]))]
@@ -35,6 +34,8 @@ def main(a: str, b: str) -> None:
             scenes = sorted(set.intersection(*(set(r) for r in runs_a + runs_b)))
             d = [x - y for x, y in zip(scene_means(runs_a, scenes, name), scene_means(runs_b, scenes, name), strict=True)]
             unit = f"scenes (means of {len(runs_a)} against {len(runs_b)} runs)"
+        if not d:
+            sys.exit(f"{a} and {b} share no scene")
         print(f"{name}: {100 * sum(d) / len(d):+.1f} ± {100 * ci95(d):.1f} points over {len(d)} {unit}")
 
 

@@ -15,10 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "twin"))
-from run_scenes import saved_episodes  # noqa: E402
-
-from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate  # noqa: E402
+from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, saved_episodes
 
 def episode_of_row(row) -> EpisodeResult:
     """A scene's row of a metrics.json (`EpisodeResult.row()`) back as an episode, without its attempts' classes."""

@@ -31,13 +31,12 @@ import argparse
 import json
 import pickle
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import torch
 
 from lerobot_uncgrasp.datasets.labels import LabelConfig
-from lerobot_uncgrasp.eval.metrics import aggregate, write_episodes_csv
+from lerobot_uncgrasp.eval.metrics import aggregate, saved_episodes, write_episodes_csv
 from lerobot_uncgrasp.eval.plots import plot_episode_outcomes, plot_per_class
 from lerobot_uncgrasp.eval.run import (
     LabelsGrasper,
@@ -209,18 +208,6 @@ class ColorBlindGrasper(PolicyGrasper):
         color = batch[OBS_COLOR]
         batch[OBS_COLOR] = color.mean(dim=(-2, -1), keepdim=True).expand_as(color).clone()
         return batch
-
-
-def saved_episodes(out: Path) -> dict[int, object]:
-    """The `EpisodeResult`s saved under OUT/episodes/ by a run of this script, by scene seed. A folder with only
-    its metrics.json (what the reports keep under docs/results/*/metrics/) gives each scene's row of it instead:
-    its counts, success and clearing, enough to pair evaluations (docs/results/online96/paired.py)."""
-    found = {int(p.stem): pickle.loads(p.read_bytes()) for p in Path(out, "episodes").glob("*.pkl")}
-    metrics = Path(out, "metrics.json")
-    if found or not metrics.is_file():
-        return found
-    rows = json.loads(metrics.read_text()).get("per_episode", [])
-    return {int(row["scene_seed"]): SimpleNamespace(**row) for row in rows if row.get("repeat", 0) == 0}
 
 
 def refuse_a_learning_time_retry_setting(config, overrides: dict, method: str) -> None:

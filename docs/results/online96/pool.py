@@ -17,6 +17,7 @@ from pathlib import Path
 
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, saved_episodes
 
+
 def episode_of_row(row) -> EpisodeResult:
     """A scene's row of a metrics.json (`EpisodeResult.row()`) back as an episode, without its attempts' classes."""
     fields = {k: getattr(row, k) for k in EpisodeResult.__dataclass_fields__ if hasattr(row, k)}

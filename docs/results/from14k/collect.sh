@@ -80,6 +80,21 @@ print("| verdict | " + " | ".join(have) + " |\n| --- |" + " --- |" * len(have))
 for v in verdicts:
     print(f"| {v} | " + " | ".join(f"{by.get(v, 0)} ({100 * by.get(v, 0) / sum(by.values()):.0f} %)" for by in have.values()) + " |")
 PY
+$PY - "${METHODS[@]:1}" > $D/seeds.md <<'PY'
+import json, sys
+from pathlib import Path
+print("| method | runs | success per run [%] | mean ± 95 % CI over runs [%] | clearing per run [%] | mean ± 95 % CI over runs [%] |")
+print("| --- | --- | --- | --- | --- | --- |")
+for spec in sys.argv[1:]:
+    name, folder = spec.split("=", 1)
+    r = json.loads(Path(folder, "metrics.json").read_text())["per_run"]
+    cells = []
+    for key in ("grasp_success_rate", "clearing_rate"):
+        ci = r[f"{key}_ci95"]
+        cells += [" / ".join(f"{100 * v:.1f}" for v in r[key]),
+                  f"{100 * r[key + '_mean']:.1f}" + ("" if ci != ci else f" ± {100 * ci:.1f}")]
+    print(f"| {name} | {len(r['grasp_success_rate'])} | " + " | ".join(cells) + " |")
+PY
 $PY docs/results/online_curve/make_report.py --offline $START --curve "epistemic adaptive, s0-s2=$P/epi3" \
     --curve "epistemic adaptive, s3=$P/s3" --refs "${REFS[@]}" --out $D/curve
 keep_metrics $D $EVAL sac_from14k_s1 sac_from14k_s2 fixed_from14k_s1 fixed_from14k_s2 aleatoric_from14k_s0 \

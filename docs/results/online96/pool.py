@@ -6,7 +6,8 @@ Each EVAL_DIR is a `docs/results/twin/run_scenes.py` output (episodes/*.pkl); OU
 `eval.metrics.aggregate` over all their episodes together, as if one evaluation had run them. When an EVAL_DIR
 holds only its metrics.json (as the reports keep them under docs/results/*/metrics/), the pool is made of the
 scenes' rows: success and clearing over runs x scenes and the counts, and per class the summed counts with their
-pooled rates (no per-class interval: the rows do not say which class each attempt was aimed at).
+pooled rates (no per-class interval: the rows do not say which class each attempt was aimed at). `per_run` gives each
+run's own success and clearing and a 95 % CI over runs (the seed-to-seed spread).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, saved_episodes
+from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate, ci95, saved_episodes
 
 
 def episode_of_row(row) -> EpisodeResult:
@@ -41,13 +42,26 @@ def pooled_per_class(folders: tuple[str, ...]) -> dict[str, dict]:
     return per_class
 
 
+def per_run(folders: tuple[str, ...]) -> dict:
+    """Each run's own success and clearing (its mean over scenes), and their mean with a 95 % CI over runs: the seed-to-seed
+    spread, which the interval over runs x scenes counts only as scene noise."""
+    out = {}
+    for name in ("grasp_success_rate", "clearing_rate"):
+        means = []
+        for folder in folders:
+            values = [getattr(e, name) for e in saved_episodes(folder).values()]
+            means.append(sum(values) / len(values))
+        out[name], out[f"{name}_mean"], out[f"{name}_ci95"] = means, sum(means) / len(means), ci95(means)
+    return out
+
+
 def main(out: str, *folders: str) -> None:
     episodes = [e for f in folders for _, e in sorted(saved_episodes(f).items())]
     if any(not hasattr(e, "attempt_classes") for e in episodes):  # some folders keep only their metrics.json
         metrics = {**aggregate([episode_of_row(e) for e in episodes]), "per_class": pooled_per_class(folders)}
     else:
         metrics = aggregate(episodes)
-    metrics = {"sources": list(folders), **metrics}
+    metrics = {"sources": list(folders), **metrics, "per_run": per_run(folders)}
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print(f"{len(episodes)} episodes: success {100 * metrics['grasp_success_rate']:.1f} ± "

@@ -24,7 +24,7 @@ START=$(found mv14000_anneal)
 EPI=$(found epi_from14k_s0 epi_from14k_s1 epi_from14k_s2 epi_from14k_s3)
 SAC=$(found sac_from14k_s0 sac_from14k_s1 sac_from14k_s2)
 FIX=$(found fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2)
-ALE=$(found aleatoric_from14k_s0); TOT=$(found total_from14k_s0)
+ALE=$(found aleatoric_from14k_s0 aleatoric_from14k_s1); TOT=$(found total_from14k_s0 total_from14k_s1)
 seeds() { local commas=${1//[^,]/} k=0; [ -n "$1" ] && k=$(( ${#commas} + 1 )); [ $k = 1 ] && echo "1 seed" || echo "$k seeds"; }
 for m in epi:$EPI sac:$SAC fixed:$FIX aleatoric:$ALE total:$TOT; do pool "${m%%:*}" "${m#*:}"; done
 # the curve: the first three seeds kept 1500 and 3000; s3 every 500 steps
@@ -98,10 +98,11 @@ PY
 $PY docs/results/online_curve/make_report.py --offline $START --curve "epistemic adaptive, s0-s2=$P/epi3" \
     --curve "epistemic adaptive, s3=$P/s3" --refs "${REFS[@]}" --out $D/curve
 keep_metrics $D $EVAL sac_from14k_s1 sac_from14k_s2 fixed_from14k_s1 fixed_from14k_s2 aleatoric_from14k_s0 \
-    total_from14k_s0 epi_from14k_s3 epi_from14k_s3_000500 epi_from14k_s3_001000 epi_from14k_s3_001500 \
+    aleatoric_from14k_s1 total_from14k_s0 total_from14k_s1 epi_from14k_s3 epi_from14k_s3_000500 epi_from14k_s3_001000 epi_from14k_s3_001500 \
     epi_from14k_s3_002000 epi_from14k_s3_002500
 ONLINE=(epi_from14k_s0 epi_from14k_s1 epi_from14k_s2 epi_from14k_s3 sac_from14k_s0 sac_from14k_s1 sac_from14k_s2
-        fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2 aleatoric_from14k_s0 total_from14k_s0)
+        fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2 aleatoric_from14k_s0 aleatoric_from14k_s1 total_from14k_s0
+        total_from14k_s1)
 [ -n "$RUNS" ] && keep_runs $D $RUNS "${ONLINE[@]}"
 $PY docs/results/mixed96/runs_table.py $(for r in "${ONLINE[@]}"; do [ -f $D/runs/$r/online_summary.json ] && echo $D/runs/$r; done) > $D/runs.md
 true

@@ -22,23 +22,24 @@ START=$(found mv14000_anneal)
 EPI=$(found epi_from14k_s0 epi_from14k_s1 epi_from14k_s2 epi_from14k_s3 epi_from14k_s4)
 SAC=$(found sac_from14k_s0 sac_from14k_s1 sac_from14k_s2 sac_from14k_s3)
 FIX=$(found fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2)
-ALE=$(found aleatoric_from14k_s0 aleatoric_from14k_s1); TOT=$(found total_from14k_s0 total_from14k_s1)
+ALE=$(found aleatoric_from14k_s0 aleatoric_from14k_s1 aleatoric_from14k_s2); TOT=$(found total_from14k_s0 total_from14k_s1)
+seeds() { local commas=${1//[^,]/} k=0; [ -n "$1" ] && k=$(( ${#commas} + 1 )); [ $k = 1 ] && echo "1 seed" || echo "$k seeds"; }
 for m in epi:$EPI sac:$SAC fixed:$FIX aleatoric:$ALE total:$TOT; do pool "${m%%:*}" "${m#*:}"; done
 LONG=(epi_from14k_s4 epi_long_s4_004500 epi_long_s4_006000 epi_long_s4_007500 epi_long_s4_009000)
 {
   echo "# Paired differences on the 60 held-out hard scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair "epistemic adaptive (5 seeds) - the start (14k)" "$EPI" "$START"
-  pair "sac (4 seeds) - the start" "$SAC" "$START"
-  pair "epistemic fixed (3 seeds) - the start" "$FIX" "$START"
-  pair "aleatoric adaptive (2 seeds) - the start" "$ALE" "$START"
-  pair "total adaptive (2 seeds) - the start" "$TOT" "$START"
+  pair "epistemic adaptive ($(seeds $EPI)) - the start (14k)" "$EPI" "$START"
+  pair "sac ($(seeds $SAC)) - the start" "$SAC" "$START"
+  pair "epistemic fixed ($(seeds $FIX)) - the start" "$FIX" "$START"
+  pair "aleatoric adaptive ($(seeds $ALE)) - the start" "$ALE" "$START"
+  pair "total adaptive ($(seeds $TOT)) - the start" "$TOT" "$START"
   pair "epistemic adaptive - sac" "$EPI" "$SAC"
   pair "epistemic adaptive - epistemic fixed" "$EPI" "$FIX"
   pair "epistemic adaptive - aleatoric adaptive" "$EPI" "$ALE"
   pair "epistemic adaptive - total adaptive" "$EPI" "$TOT"
   pair "epistemic adaptive - labels" "$EPI" "$H60/labels_v"
-  for r in epi_from14k_s4 aleatoric_from14k_s1 total_from14k_s1 sac_from14k_s3; do
+  for r in epi_from14k_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3; do
     pair "$r - the start" "$(found $r)" "$START"
   done
   prev=$START
@@ -83,8 +84,8 @@ for spec in sys.argv[1:]:
           f"| {' / '.join(f'{100 * v:.1f}' for v in r['grasp_success_rate'])} "
           f"| {100 * r['grasp_success_rate_mean']:.1f}" + ("" if ci != ci else f" ± {100 * ci:.1f}") + " |")
 PY
-keep_metrics $D $EVAL "${LONG[@]}" aleatoric_from14k_s1 total_from14k_s1 sac_from14k_s3
-[ -n "$RUNS" ] && keep_runs $D $RUNS epi_long_s4 aleatoric_from14k_s1 total_from14k_s1 sac_from14k_s3
-$PY docs/results/mixed96/runs_table.py $(for r in epi_long_s4 aleatoric_from14k_s1 total_from14k_s1 sac_from14k_s3; do
+keep_metrics $D $EVAL "${LONG[@]}" aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3
+[ -n "$RUNS" ] && keep_runs $D $RUNS epi_long_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3
+$PY docs/results/mixed96/runs_table.py $(for r in epi_long_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3; do
     [ -f $D/runs/$r/online_summary.json ] && echo $D/runs/$r; done) > $D/runs.md
 true

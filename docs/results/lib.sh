@@ -9,6 +9,13 @@
 #   epi_adaptive_runs PREV9 PREV10 the protocol's five epistemic-adaptive evaluations (docs/results/offline_labels'
 #                                  three per-agent runs, docs/results/online_learning's two ensemble-learner runs)
 #   sac_runs PREV9 EVAL            its four sac evaluations (session 9's two, and sac_s2_retry, sac_s3_retry in EVAL)
+#   found NAME...                  for each NAME, the first BASE/NAME with a metrics.json over the folders in $BASES
+#                                  (set by the collect.sh), comma-separated
+#   pool OUT LIST                  the comma list's evaluations pooled into $P/OUT by online96/pool.py (none: nothing)
+#   seeds LIST                     "1 seed" / "K seeds" for a comma list
+#   opt LABEL FOLDER               LABEL=FOLDER for make_report.py when FOLDER has a metrics.json
+#   strategy_pairs                 the pairs of the 14k protocol: each strategy ($EPI $SAC $FIX $ALE $TOT, comma lists)
+#                                  against the start ($START), and epistemic adaptive against each of the others
 # A NAME without the file is skipped, and both always succeed, so a collect.sh under `set -e` goes on past a run
 # that is not there yet.
 have() {
@@ -32,6 +39,29 @@ epi_adaptive_runs() {
 }
 sac_runs() {
   echo $1/sac_frames_s0_retry $1/sac_frames_s1_retry $(have $2 sac_s2_retry sac_s3_retry)
+}
+found() {
+  local name base out=()
+  for name in "$@"; do
+    for base in $BASES; do
+      [ -f "$base/$name/metrics.json" ] && { out+=("$base/$name"); break; }
+    done
+  done
+  (IFS=,; echo "${out[*]}")
+}
+pool() { [ -n "$2" ] && .venv/bin/python docs/results/online96/pool.py $P/$1 ${2//,/ } > /dev/null; true; }
+seeds() { local commas=${1//[^,]/} k=0; [ -n "$1" ] && k=$(( ${#commas} + 1 )); [ $k = 1 ] && echo "1 seed" || echo "$k seeds"; }
+opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }
+strategy_pairs() {
+  pair "epistemic adaptive ($(seeds $EPI)) - the start (14k)" "$EPI" "$START"
+  pair "sac ($(seeds $SAC)) - the start" "$SAC" "$START"
+  pair "epistemic fixed ($(seeds $FIX)) - the start" "$FIX" "$START"
+  pair "aleatoric adaptive ($(seeds $ALE)) - the start" "$ALE" "$START"
+  pair "total adaptive ($(seeds $TOT)) - the start" "$TOT" "$START"
+  pair "epistemic adaptive - sac" "$EPI" "$SAC"
+  pair "epistemic adaptive - epistemic fixed" "$EPI" "$FIX"
+  pair "epistemic adaptive - aleatoric adaptive" "$EPI" "$ALE"
+  pair "epistemic adaptive - total adaptive" "$EPI" "$TOT"
 }
 keep_runs() { _keep "$1/runs" online_summary.json "${@:2}"; }
 _keep() {

@@ -8,24 +8,12 @@ set -e
 EVAL=$1; RUNS=$2; D=docs/results/from14k; PY=.venv/bin/python; H60=docs/results/held_out_60/metrics
 P=$D/metrics/pooled
 source docs/results/lib.sh
-found() {  # NAME...: the evaluation folder of each NAME that exists, comma-separated
-  local name base out=()
-  for name in "$@"; do
-    for base in $EVAL $D/metrics docs/results/offline_data/metrics; do
-      [ -f "$base/$name/metrics.json" ] && { out+=("$base/$name"); break; }
-    done
-  done
-  (IFS=,; echo "${out[*]}")
-}
-pool() {  # OUT LIST: the comma list's evaluations pooled into $P/OUT (nothing for an empty list)
-  [ -n "$2" ] && $PY docs/results/online96/pool.py $P/$1 ${2//,/ } > /dev/null; true
-}
+BASES="$EVAL $D/metrics docs/results/offline_data/metrics"
 START=$(found mv14000_anneal)
 EPI=$(found epi_from14k_s0 epi_from14k_s1 epi_from14k_s2 epi_from14k_s3)
 SAC=$(found sac_from14k_s0 sac_from14k_s1 sac_from14k_s2)
 FIX=$(found fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2)
 ALE=$(found aleatoric_from14k_s0 aleatoric_from14k_s1); TOT=$(found total_from14k_s0 total_from14k_s1)
-seeds() { local commas=${1//[^,]/} k=0; [ -n "$1" ] && k=$(( ${#commas} + 1 )); [ $k = 1 ] && echo "1 seed" || echo "$k seeds"; }
 for m in epi:$EPI sac:$SAC fixed:$FIX aleatoric:$ALE total:$TOT; do pool "${m%%:*}" "${m#*:}"; done
 # the curve: the first three seeds kept 1500 and 3000; s3 every 500 steps
 pool epi3_001500 "$(found epi_from14k_s0_001500 epi_from14k_s1_001500 epi_from14k_s2_001500)"
@@ -35,15 +23,7 @@ pool s3_003000 "$(found epi_from14k_s3)"
 {
   echo "# Paired differences on the 60 held-out hard scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair "epistemic adaptive ($(seeds $EPI)) - the start (14k)" "$EPI" "$START"
-  pair "sac ($(seeds $SAC)) - the start" "$SAC" "$START"
-  pair "epistemic fixed ($(seeds $FIX)) - the start" "$FIX" "$START"
-  pair "aleatoric adaptive ($(seeds $ALE)) - the start" "$ALE" "$START"
-  pair "total adaptive ($(seeds $TOT)) - the start" "$TOT" "$START"
-  pair "epistemic adaptive - sac" "$EPI" "$SAC"
-  pair "epistemic adaptive - epistemic fixed" "$EPI" "$FIX"
-  pair "epistemic adaptive - aleatoric adaptive" "$EPI" "$ALE"
-  pair "epistemic adaptive - total adaptive" "$EPI" "$TOT"
+  strategy_pairs
   pair "epistemic fixed - sac" "$FIX" "$SAC"
   pair "epistemic adaptive - labels" "$EPI" "$H60/labels_v"
   pair "the start (14k) - labels" "$START" "$H60/labels_v"
@@ -57,7 +37,6 @@ pool s3_003000 "$(found epi_from14k_s3)"
   true
 } > $D/paired.md
 REFS=(labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
-opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }
 mapfile -t METHODS < <(opt "offline (14k, the start)" $START; opt "epistemic adaptive ($(seeds $EPI))" $P/epi
     opt "epistemic fixed ($(seeds $FIX))" $P/fixed; opt "sac ($(seeds $SAC))" $P/sac
     opt "aleatoric adaptive ($(seeds $ALE))" $P/aleatoric; opt "total adaptive ($(seeds $TOT))" $P/total)

@@ -8,36 +8,18 @@ set -e
 EVAL=$1; RUNS=$2; D=docs/results/irregular; PY=.venv/bin/python; H60=docs/results/held_out_60/metrics
 P=$D/metrics/pooled
 source docs/results/lib.sh
-found() {  # NAME...: the evaluation folder of each NAME that exists, comma-separated
-  local name base out=()
-  for name in "$@"; do
-    for base in $EVAL $D/metrics docs/results/from14k/metrics docs/results/offline_data/metrics; do
-      [ -f "$base/$name/metrics.json" ] && { out+=("$base/$name"); break; }
-    done
-  done
-  (IFS=,; echo "${out[*]}")
-}
-pool() { [ -n "$2" ] && $PY docs/results/online96/pool.py $P/$1 ${2//,/ } > /dev/null; true; }
+BASES="$EVAL $D/metrics docs/results/from14k/metrics docs/results/offline_data/metrics"
 START=$(found mv14000_anneal)
 EPI=$(found epi_from14k_s0 epi_from14k_s1 epi_from14k_s2 epi_from14k_s3 epi_from14k_s4)
 SAC=$(found sac_from14k_s0 sac_from14k_s1 sac_from14k_s2 sac_from14k_s3)
 FIX=$(found fixed_from14k_s0 fixed_from14k_s1 fixed_from14k_s2)
 ALE=$(found aleatoric_from14k_s0 aleatoric_from14k_s1 aleatoric_from14k_s2); TOT=$(found total_from14k_s0 total_from14k_s1)
-seeds() { local commas=${1//[^,]/} k=0; [ -n "$1" ] && k=$(( ${#commas} + 1 )); [ $k = 1 ] && echo "1 seed" || echo "$k seeds"; }
 for m in epi:$EPI sac:$SAC fixed:$FIX aleatoric:$ALE total:$TOT; do pool "${m%%:*}" "${m#*:}"; done
 LONG=(epi_from14k_s4 epi_long_s4_004500 epi_long_s4_006000 epi_long_s4_007500 epi_long_s4_009000)
 {
   echo "# Paired differences on the 60 held-out hard scenes (docs/results/online96/paired.py), success and clearing in points"
   echo
-  pair "epistemic adaptive ($(seeds $EPI)) - the start (14k)" "$EPI" "$START"
-  pair "sac ($(seeds $SAC)) - the start" "$SAC" "$START"
-  pair "epistemic fixed ($(seeds $FIX)) - the start" "$FIX" "$START"
-  pair "aleatoric adaptive ($(seeds $ALE)) - the start" "$ALE" "$START"
-  pair "total adaptive ($(seeds $TOT)) - the start" "$TOT" "$START"
-  pair "epistemic adaptive - sac" "$EPI" "$SAC"
-  pair "epistemic adaptive - epistemic fixed" "$EPI" "$FIX"
-  pair "epistemic adaptive - aleatoric adaptive" "$EPI" "$ALE"
-  pair "epistemic adaptive - total adaptive" "$EPI" "$TOT"
+  strategy_pairs
   pair "epistemic adaptive - labels" "$EPI" "$H60/labels_v"
   for r in epi_from14k_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3; do
     pair "$r - the start" "$(found $r)" "$START"
@@ -51,7 +33,6 @@ LONG=(epi_from14k_s4 epi_long_s4_004500 epi_long_s4_006000 epi_long_s4_007500 ep
   true
 } > $D/paired.md
 REFS=(labels=$H60/labels_v oracle=$H60/oracle random=$H60/random)
-opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }
 mapfile -t CURVE < <(opt "start (14k)" $START; for r in "${LONG[@]}"; do f=$(found $r); [ -n "$f" ] && opt "$r" $f; done)
 $PY docs/results/twin/make_report.py --runs "${CURVE[@]}" "${REFS[@]}" --out $D/long
 $PY - "${CURVE[@]}" > $D/long/curve.md <<'PY'

@@ -74,7 +74,6 @@ online_pairs() {  # NAME RUN START: an online run against its start, the labels 
   pair "online from 14k, three seeds - epistemic fixed from 14k (s0)" $E14_ALL $FIX14
   true
 } > $D/paired.md
-opt() { [ -f "$2/metrics.json" ] && echo "$1=$2"; true; }  # a run's LABEL=FOLDER for make_report.py, when it exists
 mapfile -t MORE_RUNS < <(opt "8000 steps" $S8; opt "12000 steps" $S12; opt "12000 steps, 2 turns" $R12; opt "online from 8000 steps (3000 steps, s0)" $E8;
     opt "12000 steps, policy pixel + labels tilt" $LT; opt "12000 steps, labels pixel + policy tilt" $PT;
     opt "14k: 12000 steps + 2000 annealed" $A14; opt "shipped + 2000 annealed" $A6;

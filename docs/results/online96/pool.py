@@ -42,26 +42,24 @@ def pooled_per_class(folders: tuple[str, ...]) -> dict[str, dict]:
     return per_class
 
 
-def per_run(folders: tuple[str, ...]) -> dict:
-    """Each run's own success and clearing (its mean over scenes), and their mean with a 95 % CI over runs: the seed-to-seed
-    spread, which the interval over runs x scenes counts only as scene noise."""
+def per_run(runs: list[list]) -> dict:
+    """Each run's own success and clearing (its mean over its scenes' episodes), and their mean with a 95 % CI over runs:
+    the seed-to-seed spread, which the interval over runs x scenes counts only as scene noise."""
     out = {}
     for name in ("grasp_success_rate", "clearing_rate"):
-        means = []
-        for folder in folders:
-            values = [getattr(e, name) for e in saved_episodes(folder).values()]
-            means.append(sum(values) / len(values))
+        means = [sum(getattr(e, name) for e in run) / len(run) for run in runs]
         out[name], out[f"{name}_mean"], out[f"{name}_ci95"] = means, sum(means) / len(means), ci95(means)
     return out
 
 
 def main(out: str, *folders: str) -> None:
-    episodes = [e for f in folders for _, e in sorted(saved_episodes(f).items())]
+    runs = [[e for _, e in sorted(saved_episodes(f).items())] for f in folders]
+    episodes = [e for run in runs for e in run]
     if any(not hasattr(e, "attempt_classes") for e in episodes):  # some folders keep only their metrics.json
         metrics = {**aggregate([episode_of_row(e) for e in episodes]), "per_class": pooled_per_class(folders)}
     else:
         metrics = aggregate(episodes)
-    metrics = {"sources": list(folders), **metrics, "per_run": per_run(folders)}
+    metrics = {"sources": list(folders), **metrics, "per_run": per_run(runs)}
     Path(out).mkdir(parents=True, exist_ok=True)
     (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print(f"{len(episodes)} episodes: success {100 * metrics['grasp_success_rate']:.1f} ± "

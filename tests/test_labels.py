@@ -192,3 +192,19 @@ def test_bad_config_and_shapes_fail():
         LabelConfig(cup_diameter=0)
     with pytest.raises(ValueError, match="B, 1, H, W"):
         heuristic_targets(torch.zeros(4, 4), torch.ones(4, 4), 0.01)
+
+
+def test_top_weight_labels_rate_the_top_of_a_pile_above_an_equally_flat_block_on_the_floor():
+    """`top_weight`: Q grows with the height above the empty bin (an object on top carries nothing else), so of two
+    equally flat boxes the taller one rates higher; at the bin's depth (0.15 m) Q is the paper's, and Q stays in [0, 1]."""
+    low, high = _box(0.4, 0.0, 0.08, 0.08, 0.02), _box(0.6, 0.0, 0.08, 0.08, 0.08)
+    maps = _maps(np.maximum(low, high))
+    plain = heuristic_labels(maps, GRID.cell_size)
+    top = heuristic_labels(maps, GRID.cell_size, config=LabelConfig(top_weight=10.0))
+    on_low, on_high = _cell(0.4, 0.0), _cell(0.6, 0.0)
+    assert plain.q[on_low] == pytest.approx(plain.q[on_high], abs=1e-3)
+    assert top.q[on_high] > top.q[on_low] > 0
+    assert top.q[on_high] / plain.q[on_high] == pytest.approx((1 + 10 * 0.08) / (1 + 10 * 0.15), rel=1e-3)
+    assert (top.q == 0)[plain.q == 0].all() and top.q.max() <= 1.0
+    with pytest.raises(ValueError, match="top_weight"):
+        LabelConfig(top_weight=-1.0)

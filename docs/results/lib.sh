@@ -14,6 +14,8 @@
 #   pool OUT LIST                  the comma list's evaluations pooled into $P/OUT by online96/pool.py (none: nothing)
 #   seeds LIST                     "1 seed" / "K seeds" for a comma list
 #   opt LABEL FOLDER               LABEL=FOLDER for make_report.py when FOLDER has a metrics.json
+#   seeds_table LABEL=FOLDER...   a pooled evaluation per method (online96/pool.py's, with per_run): its runs, pooled
+#                                  success and clearing, success per run and a t interval over the runs
 #   strategy_pairs                 the pairs of the 14k protocol: each strategy ($EPI $SAC $FIX $ALE $TOT, comma lists)
 #                                  against the start ($START), and epistemic adaptive against each of the others
 # A NAME without the file is skipped, and both always succeed, so a collect.sh under `set -e` goes on past a run
@@ -70,4 +72,21 @@ _keep() {
     [ -f "$base/$name/$file" ] && mkdir -p "$dest/$name" && cp "$base/$name/$file" "$dest/$name/"
   done
   true
+}
+seeds_table() {
+  .venv/bin/python - "$@" <<'PY'
+import json, sys
+from pathlib import Path
+print("| method | runs | success [%] | clearing [%] | success per run [%] | over runs [%] |")
+print("| --- | --- | --- | --- | --- | --- |")
+for spec in sys.argv[1:]:
+    name, folder = spec.split("=", 1)
+    m = json.loads(Path(folder, "metrics.json").read_text())
+    r = m["per_run"]
+    ci = r["grasp_success_rate_ci95"]
+    print(f"| {name} | {len(r['grasp_success_rate'])} | {100 * m['grasp_success_rate']:.1f} ± {100 * m['grasp_success_rate_ci95']:.1f} "
+          f"| {100 * m['clearing_rate']:.1f} ± {100 * m['clearing_rate_ci95']:.1f} "
+          f"| {' / '.join(f'{100 * v:.1f}' for v in r['grasp_success_rate'])} "
+          f"| {100 * r['grasp_success_rate_mean']:.1f}" + ("" if ci != ci else f" ± {100 * ci:.1f}") + " |")
+PY
 }

@@ -18,6 +18,8 @@ from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, angles_from_normals
 from lerobot_uncgrasp.constants import OBS_COLOR
 from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
 
+TOP_REFERENCE_HEIGHT = 0.15  # [m] the bin's depth: `LabelConfig.top_weight` leaves Q as it is at this height
+
 
 @dataclass
 class LabelConfig:
@@ -48,6 +50,12 @@ class LabelConfig:
     rim_max_drop: float | None = None
     rim_max_planarity: float | None = None
     rim_points: int = 16
+    # > 0 [1/m]: Q also grows with the cell's height h above the empty bin, by (1 + top_weight * h) / (1 + top_weight
+    # * TOP_REFERENCE_HEIGHT), clipped to 1: an object on top of the pile carries nothing else, where one under others
+    # tears off (docs/results/block_geometry: of the labels' block grasps that seal under capacity, 40 % hold when
+    # something rests on the block, 74 % when nothing does). Measured worse as a policy: 5 / 10 held 50.3 / 45.4 % on
+    # the validation bins against the paper's labels' 53.1 %. None: the paper's labels.
+    top_weight: float | None = None
 
     def __post_init__(self):
         if self.cup_diameter <= 0 or self.normal_std_scale <= 0 or self.object_min_height < 0:
@@ -58,6 +66,8 @@ class LabelConfig:
         for name in ("rim_max_drop", "rim_max_planarity"):
             if getattr(self, name) is not None and not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be None or > 0 [m], got {getattr(self, name)}")
+        if self.top_weight is not None and not self.top_weight > 0:
+            raise ValueError(f"top_weight must be None or > 0 [1/m], got {self.top_weight}")
         if self.rim_points < 3:
             raise ValueError(f"rim_points must be at least 3, got {self.rim_points}")
 
@@ -171,7 +181,8 @@ def heuristic_targets(
     is a gamble), and Q = 0 off objects, at invalid cells and beyond `max_tilt`. With `lever_scale`, Q is
     also divided by 1 + (d / lever_scale)^2, d the distance to the centre of the cell's surface
     (`surface_centre_distance`), and is 0 on the step cells between surfaces. With `rim_max_drop` /
-    `rim_max_planarity`, Q = 0 where the cup's rim would not seal (`rim_geometry`).
+    `rim_max_planarity`, Q = 0 where the cup's rim would not seal (`rim_geometry`). With `top_weight`, Q grows with
+    the height above the empty bin (the top of the pile first).
     """
     config = config or LabelConfig()
     if height.ndim != 4 or height.shape[1] != 1 or mask.shape != height.shape:
@@ -205,6 +216,10 @@ def heuristic_targets(
             keep = keep & (drop <= config.rim_max_drop)
         if config.rim_max_planarity is not None:
             keep = keep & (planarity <= config.rim_max_planarity)
+    if config.top_weight is not None:
+        reference = torch.zeros_like(height) if background is None else torch.nan_to_num(background.to(height), nan=0.0)
+        rise = (height - reference).clamp_min(0.0)
+        q = q * (1.0 + config.top_weight * rise) / (1.0 + config.top_weight * TOP_REFERENCE_HEIGHT)
     q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
     return {
         "q": q[:, 0],

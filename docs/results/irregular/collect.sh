@@ -50,21 +50,7 @@ for spec in sys.argv[1:]:
 PY
 mapfile -t METHODS < <(opt "offline (14k, the start)" $START; opt "epistemic adaptive" $P/epi; opt "epistemic fixed" $P/fixed
     opt "sac" $P/sac; opt "aleatoric adaptive" $P/aleatoric; opt "total adaptive" $P/total)
-$PY - "${METHODS[@]:1}" > $D/seeds.md <<'PY'
-import json, sys
-from pathlib import Path
-print("| method | runs | success [%] | clearing [%] | success per run [%] | over runs [%] |")
-print("| --- | --- | --- | --- | --- | --- |")
-for spec in sys.argv[1:]:
-    name, folder = spec.split("=", 1)
-    m = json.loads(Path(folder, "metrics.json").read_text())
-    r = m["per_run"]
-    ci = r["grasp_success_rate_ci95"]
-    print(f"| {name} | {len(r['grasp_success_rate'])} | {100 * m['grasp_success_rate']:.1f} ± {100 * m['grasp_success_rate_ci95']:.1f} "
-          f"| {100 * m['clearing_rate']:.1f} ± {100 * m['clearing_rate_ci95']:.1f} "
-          f"| {' / '.join(f'{100 * v:.1f}' for v in r['grasp_success_rate'])} "
-          f"| {100 * r['grasp_success_rate_mean']:.1f}" + ("" if ci != ci else f" ± {100 * ci:.1f}") + " |")
-PY
+seeds_table "${METHODS[@]:1}" > $D/seeds.md
 keep_metrics $D $EVAL "${LONG[@]}" aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3
 [ -n "$RUNS" ] && keep_runs $D $RUNS epi_long_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3
 $PY docs/results/mixed96/runs_table.py $(for r in epi_long_s4 aleatoric_from14k_s1 aleatoric_from14k_s2 total_from14k_s1 sac_from14k_s3; do

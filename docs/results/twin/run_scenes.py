@@ -197,6 +197,34 @@ class HybridGrasper(PolicyGrasper):
         pass  # the labels half has no memory of refusals; the labels policy has none either
 
 
+class RimCheckedGrasper(PolicyGrasper):
+    """The checkpoint, its greedy pick kept off the cells where the labels' rim check (`labels.rim_geometry` on the
+    same maps: a rim point more than 13 mm below the highest, or the rim more than 4 mm off a plane) says the cup
+    cannot seal: the learned policies' block picks miss a seal twice as often as the labels'
+    (docs/results/block_geometry). A measurement: the cells join the policy's per-episode exclusions for one decision."""
+
+    def __init__(self, path: str, known_only: bool = False):
+        super().__init__(path)
+        self.known_only = known_only
+
+    def act(self, env):
+        from lerobot_uncgrasp.datasets.labels import rim_geometry
+
+        maps = env.unwrapped.last_maps
+        height = torch.from_numpy(np.ascontiguousarray(maps.height, dtype=np.float32))[None, None]
+        valid = torch.from_numpy(maps.mask.astype(np.float32))[None, None]
+        drop, planarity = rim_geometry(height, valid, 0.015 / env.unwrapped.scene.grid.cell_size, 16)
+        bad = ((drop > 0.013) | (planarity > 0.004))[0, 0] & (valid[0, 0] > 0.5)
+        if self.known_only:  # a rim point without depth (a clear object's edge) decides nothing
+            bad &= torch.isfinite(drop[0, 0])
+        kept = {b: set(cells) for b, cells in self.policy._excluded.items()}
+        self.policy._excluded.setdefault(0, set()).update(map(tuple, torch.nonzero(bad).tolist()))
+        try:
+            return super().act(env)
+        finally:
+            self.policy._excluded = kept
+
+
 class ColorBlindGrasper(PolicyGrasper):
     """The checkpoint on maps whose color is flattened to its mean per channel: what the policy grasps from geometry
     and validity alone (which cue lets it grasp the clear objects whose depth reads the floor)."""
@@ -263,6 +291,8 @@ def main():
             grasper = LabelsGrasper(LabelConfig(lever_scale=float(path)))
         elif kind == "labels-with":  # the heuristic labels with LabelConfig fields from JSON: labels-with={"rim_max_drop": 0.013}
             grasper = LabelsGrasper(LabelConfig(**json.loads(path)))
+        elif kind in ("rim-checked", "rim-checked-known"):
+            grasper = RimCheckedGrasper(path, known_only=kind == "rim-checked-known")
         elif kind == "color-blind":
             grasper = ColorBlindGrasper(path)
         elif kind == "oracle-mass-blind":

@@ -52,9 +52,9 @@ class LabelConfig:
     rim_points: int = 16
     # > 0 [1/m]: Q also grows with the cell's height h above the empty bin, by (1 + top_weight * h) / (1 + top_weight
     # * TOP_REFERENCE_HEIGHT), clipped to 1: an object on top of the pile carries nothing else, where one under others
-    # tears off (docs/results/block_geometry: of the labels' block grasps that seal under capacity, 40 % hold when
-    # something rests on the block, 74 % when nothing does). Measured worse as a policy: 5 / 10 held 50.3 / 45.4 % on
-    # the validation bins against the paper's labels' 53.1 %. None: the paper's labels.
+    # tears off (docs/results/block_geometry: of the labels' block grasps that seal under capacity, 40 in 100 hold when
+    # something rests on the block, 74 in 100 when nothing does). Measured worse as a policy: 5 / 10 held 50.3 / 45.4
+    # in 100 grasps on the validation bins against the paper's labels' 53.1. None: the paper's labels.
     top_weight: float | None = None
 
     def __post_init__(self):

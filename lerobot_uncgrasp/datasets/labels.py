@@ -91,18 +91,21 @@ def disc_kernel(radius_cells: float, dtype=torch.float32) -> torch.Tensor:
     return disc[None, None]
 
 
+def height_above_bin(height: torch.Tensor, background: torch.Tensor | None) -> torch.Tensor:
+    """(B, 1, H, W) height [m] above the empty bin (B or 1, 1, H, W). Where the empty bin itself was not seen (or
+    none is given), the flat floor z = 0 stands in."""
+    if background is None:
+        return height
+    return height - torch.nan_to_num(background.to(height), nan=0.0)
+
+
 def object_mask(height: torch.Tensor, mask: torch.Tensor, background: torch.Tensor | None, min_height: float) -> torch.Tensor:
     """Background subtraction (B, 1, H, W) bool: valid cells at least `min_height` above the empty
-    bin. Where the empty bin itself was not seen (or none is given), the flat floor z = 0 stands in."""
-    valid = mask > 0.5
-    if background is None:
-        reference = torch.zeros_like(height)
-    else:
-        reference = torch.nan_to_num(background.to(height), nan=0.0)
-    return valid & (height - reference >= min_height)
+    bin (`height_above_bin`)."""
+    return (mask > 0.5) & (height_above_bin(height, background) >= min_height)
 
 
-def _largest_neighbour_step(maps: torch.Tensor) -> torch.Tensor:
+def largest_neighbour_step(maps: torch.Tensor) -> torch.Tensor:
     """(B, H, W): the largest absolute difference, over channels and the 4 neighbours, of maps (B, C, H, W)."""
     H, W = maps.shape[-2:]
     padded = F.pad(maps, (1, 1, 1, 1), mode="replicate")
@@ -118,9 +121,9 @@ def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_si
     object's rim, where two objects touch) separate surfaces and belong to none."""
     from scipy import ndimage
 
-    flat = _largest_neighbour_step(height) <= step
+    flat = largest_neighbour_step(height) <= step
     if color is not None:
-        flat = flat & (_largest_neighbour_step(color.to(height)) <= color_step)
+        flat = flat & (largest_neighbour_step(color.to(height)) <= color_step)
     interior = (objects[:, 0] & flat).cpu().numpy()
     distance = np.full(interior.shape, np.inf, dtype=np.float32)
     rows, cols = np.indices(interior.shape[1:])
@@ -217,8 +220,7 @@ def heuristic_targets(
         if config.rim_max_planarity is not None:
             keep = keep & (planarity <= config.rim_max_planarity)
     if config.top_weight is not None:
-        reference = torch.zeros_like(height) if background is None else torch.nan_to_num(background.to(height), nan=0.0)
-        rise = (height - reference).clamp_min(0.0)
+        rise = height_above_bin(height, background).clamp_min(0.0)
         q = q * (1.0 + config.top_weight * rise) / (1.0 + config.top_weight * TOP_REFERENCE_HEIGHT)
     q = torch.where(keep, q, torch.zeros_like(q)).clamp(0.0, 1.0)
     return {

@@ -33,7 +33,7 @@ from scipy import ndimage
 
 from lerobot_uncgrasp.cell.workspace import approach_from_angles
 from lerobot_uncgrasp.constants import OBS_COLOR
-from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels, rim_geometry
+from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels, largest_neighbour_step, rim_geometry
 from lerobot_uncgrasp.datasets.make_dataset import empty_bin_background
 from lerobot_uncgrasp.eval.metrics import failure_verdict
 from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, default_eval_env, run_episodes
@@ -41,27 +41,27 @@ from lerobot_uncgrasp.online.actor import make_grasp_env
 from lerobot_uncgrasp.sim.oracle import _resting_on, lift_acceleration, oracle_action
 from lerobot_uncgrasp.sim.suction import predicted_lift_load
 
-STEP = 0.008  # the labels' surface step [m]
+STEP = LabelConfig().surface_step  # [m]
 RADII = (0.02, 0.035, 0.05, 0.065)  # windows of the local-centroid features [m]
+
+
+def neighbour_step(maps: np.ndarray) -> np.ndarray:
+    """(H, W): `labels.largest_neighbour_step` of maps (C, H, W) or (H, W)."""
+    t = torch.from_numpy(np.asarray(maps, dtype=np.float64))
+    return largest_neighbour_step(t.reshape(1, -1, *t.shape[-2:]))[0].numpy()
 
 
 def flat_surface(height: np.ndarray, objects: np.ndarray, step: float = STEP) -> np.ndarray:
     """(H, W) bool: object cells with no 4-neighbour more than `step` higher or lower."""
-    p = np.pad(height, 1, mode="edge")
-    H, W = height.shape
-    jump = np.max([np.abs(p[1 + dr:1 + dr + H, 1 + dc:1 + dc + W] - height) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))], 0)
-    return objects & (jump <= step)
+    return objects & (neighbour_step(height) <= step)
 
 
 def covered_share(height: np.ndarray, objects: np.ndarray, color: np.ndarray, ring: int = 2) -> np.ndarray:
     """(H, W): per cell, the share of the ring of cells around its surface (`ring` cells wide) that lie more than the
     labels' step above the surface's highest cell: something next to it, or lying on it. 1 off every surface.
     Surfaces as the lever labels make them (`surface_centre_distance`): heights and colours without a step."""
-    p = np.pad(color, ((0, 0), (1, 1), (1, 1)), mode="edge")
     H, W = height.shape
-    cjump = np.max([np.abs(p[:, 1 + dr:1 + dr + H, 1 + dc:1 + dc + W] - color).max(0)
-                    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))], 0)
-    flat = flat_surface(height, objects) & (cjump <= 30.0)
+    flat = flat_surface(height, objects) & (neighbour_step(color) <= LabelConfig().surface_color_step)
     segments, count = ndimage.label(flat)
     out = np.ones((H, W))
     for k, sl in enumerate(ndimage.find_objects(segments), start=1):

@@ -234,6 +234,8 @@ class CentredGrasper(PolicyGrasper):
     def act(self, env):
         from scipy import ndimage
 
+        from lerobot_uncgrasp.datasets.labels import largest_neighbour_step
+
         action = super().act(env)
         if action is None:
             return None
@@ -245,12 +247,8 @@ class CentredGrasper(PolicyGrasper):
         win = h[r0:r + k + 1, c0:c + k + 1]
         rows, cols = np.indices(win.shape)
         near = (np.hypot(rows + r0 - r, cols + c0 - c) <= k) & (np.abs(win - h[r, c]) <= 0.008)
-        steps = np.zeros(win.shape, bool)  # a cell with a neighbour more than 8 mm off is on no surface
-        for axis in (0, 1):
-            jump = np.abs(np.diff(win, axis=axis)) > 0.008
-            steps[tuple(slice(1, None) if a == axis else slice(None) for a in (0, 1))] |= jump
-            steps[tuple(slice(None, -1) if a == axis else slice(None) for a in (0, 1))] |= jump
-        surface = near & ~steps
+        step = largest_neighbour_step(torch.from_numpy(win)[None, None])[0].numpy()
+        surface = near & ~(step > 0.008)  # a cell with a neighbour more than 8 mm off is on no surface
         surface[r - r0, c - c0] = True
         lab, _ = ndimage.label(surface)
         mine = lab == lab[r - r0, c - c0]

@@ -6,7 +6,13 @@ import torch
 
 from lerobot_uncgrasp.cell.spec import CameraSpec, load_cell
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid
-from lerobot_uncgrasp.perception import TopDownMaps, depth_to_points, normals_from_height, project_to_grid
+from lerobot_uncgrasp.perception import (
+    TopDownMaps,
+    depth_to_points,
+    normals_from_height,
+    project_to_grid,
+    surface_centred_pixels,
+)
 
 GRID = WorkspaceGrid(height=24, width=32)  # 12.5 mm cells over the real bin
 
@@ -176,3 +182,45 @@ def _has_neighbour_on_both_axes(m):
 def test_normals_reject_bad_shapes():
     with pytest.raises(ValueError, match="B, 1, H, W"):
         normals_from_height(torch.zeros(4, 4), torch.ones(4, 4), 0.01)
+
+
+def _face_and_neighbours() -> torch.Tensor:
+    """(1, 20, 24) heights: a 6 x 8 face 50 mm up (rows 4-9, cols 4-11), a face of the same height one floor
+    cell to its right (cols 13-18), and a 20 mm taller block on its lower edge (rows 10-12, cols 4-11)."""
+    height = torch.zeros(1, 20, 24)
+    height[0, 4:10, 4:12] = 0.05
+    height[0, 4:10, 13:19] = 0.05
+    height[0, 10:13, 4:12] = 0.07
+    return height
+
+
+def test_a_pick_moves_to_the_middle_of_its_own_face_and_nowhere_else():
+    height = _face_and_neighbours()
+    allowed = torch.ones_like(height, dtype=torch.bool)
+    centred = surface_centred_pixels(height, allowed, torch.tensor([[5, 10]]), radius=7.0, max_step=0.008)
+    r, c = centred[0].tolist()
+    # The rim cells (a neighbour 50 or 20 mm off) belong to no surface, so the face's surface is rows 5-8, cols 5-10:
+    # the pick one cell from the right rim moves to the cell nearest that surface's centroid (6.5, 7.5) in the disc.
+    assert height[0, r, c] == 0.05 and 5 <= r <= 8 and 5 <= c <= 10
+    assert (r, c) == (6, 7)
+    # The same-height face across the floor gap and the taller block are other surfaces: without the step rule
+    # their cells would pull the centroid over the gap or onto the block.
+    assert c < 12 and r < 10
+    # The middle of a face stays where it is, and no pick (-1) stays none.
+    assert surface_centred_pixels(height, allowed, torch.tensor([[6, 7]]), 7.0, 0.008)[0].tolist() == [6, 7]
+    assert surface_centred_pixels(height, allowed, torch.tensor([[-1, -1]]), 7.0, 0.008)[0].tolist() == [-1, -1]
+
+
+def test_a_centred_pick_lands_only_on_allowed_cells_and_each_sample_on_its_own():
+    height = _face_and_neighbours().expand(2, -1, -1).clone()
+    allowed = torch.ones_like(height, dtype=torch.bool)
+    allowed[1, 6:8, 6:9] = False  # the middle of the face was refused in this episode
+    centred = surface_centred_pixels(height, allowed, torch.tensor([[5, 10], [5, 10]]), 7.0, 0.008)
+    assert centred[0].tolist() == [6, 7]
+    r, c = centred[1].tolist()
+    assert bool(allowed[1, r, c]) and height[1, r, c] == 0.05 and (r, c) != (5, 10)
+    # A pick at the map's corner keeps inside the map.
+    corner = surface_centred_pixels(torch.zeros(1, 20, 24), torch.ones(1, 20, 24, dtype=torch.bool),
+                                    torch.tensor([[0, 23]]), 7.0, 0.008)
+    r, c = corner[0].tolist()
+    assert 0 <= r < 20 and 0 <= c < 24 and (r, c) != (0, 23)

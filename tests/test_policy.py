@@ -292,6 +292,38 @@ def test_greedy_lcb_ranks_a_greedy_pick_by_q_minus_the_agents_spread_and_never_a
             UncGraspConfig(**SMALL, greedy_lcb_ratio=bad)
 
 
+def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_grasp_there():
+    from lerobot_uncgrasp.perception import surface_centred_pixels
+
+    batch = random_maps(B=2)
+    batch[OBS_HEIGHT] = torch.zeros(2, 1, H, W)
+    batch[OBS_HEIGHT][:, :, 4:16, 4:20] = 0.05  # one wide face: wherever the argmax lands on it, its middle is elsewhere
+    plain, centring = make_policy(), make_policy(pick_centring_radius=0.05)
+    centring.load_state_dict(plain.state_dict())
+    with torch.no_grad():
+        maps = plain.predict_maps(batch)
+    plain.select_action(batch, explore=False)
+    argmax = plain.last_selection["pixel"]
+    action = centring.select_action(batch, explore=False)
+    pixel = centring.last_selection["pixel"]
+    radius = 0.05 / centring.grid.cell_size
+    expected = surface_centred_pixels(batch[OBS_HEIGHT][:, 0], batch[OBS_MASK][:, 0] > 0.5, argmax, radius, 0.008)
+    assert torch.equal(pixel, expected) and (pixel != argmax).any()
+    assert torch.equal(centring.last_selection["ranked_pixel"], argmax)
+    b, r, c = torch.arange(2), pixel[:, 0], pixel[:, 1]
+    x, y = centring.grid.pixel_to_xy(r.float(), c.float())
+    torch.testing.assert_close(action[:, :2], torch.stack([x, y], dim=1))
+    torch.testing.assert_close(action[:, 2], centring.grid.floor_z + batch[OBS_HEIGHT][b, 0, r, c])
+    torch.testing.assert_close(action[:, 3:], maps["action_map"][b, :, r, c])  # the tilt of the moved cell
+    torch.testing.assert_close(centring.last_selection["q"], maps["q"][b, r, c])
+    centring.reset(), plain.reset()
+    centring.select_action(batch, explore=True), plain.select_action(batch, explore=True)
+    assert torch.equal(centring.last_selection["pixel"], plain.last_selection["pixel"])  # explorers pick as they learned
+    for bad in (dict(pick_centring_radius=-0.01), dict(pick_centring_radius=float("nan")), dict(pick_centring_max_step=0.0)):
+        with pytest.raises(ValueError, match="pick_centring"):
+            UncGraspConfig(**SMALL, **bad)
+
+
 def test_sac_exploration_samples_and_greedy_is_deterministic():
     policy = make_policy(exploration="sac")
     batch = random_maps(B=2)

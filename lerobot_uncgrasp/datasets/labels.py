@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 from lerobot_uncgrasp.cell.workspace import WorkspaceGrid, angles_from_normals
 from lerobot_uncgrasp.constants import OBS_COLOR
-from lerobot_uncgrasp.perception import TopDownMaps, normals_from_height
+from lerobot_uncgrasp.perception import TopDownMaps, largest_neighbour_step, normals_from_height
 
 TOP_REFERENCE_HEIGHT = 0.15  # [m] the bin's depth: `LabelConfig.top_weight` leaves Q as it is at this height
 
@@ -103,14 +103,6 @@ def object_mask(height: torch.Tensor, mask: torch.Tensor, background: torch.Tens
     """Background subtraction (B, 1, H, W) bool: valid cells at least `min_height` above the empty
     bin (`height_above_bin`)."""
     return (mask > 0.5) & (height_above_bin(height, background) >= min_height)
-
-
-def largest_neighbour_step(maps: torch.Tensor) -> torch.Tensor:
-    """(B, H, W): the largest absolute difference, over channels and the 4 neighbours, of maps (B, C, H, W)."""
-    H, W = maps.shape[-2:]
-    padded = F.pad(maps, (1, 1, 1, 1), mode="replicate")
-    return torch.stack([(padded[..., 1 + dr:1 + dr + H, 1 + dc:1 + dc + W] - maps).abs().amax(dim=1)
-                        for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]).amax(dim=0)
 
 
 def surface_centre_distance(height: torch.Tensor, objects: torch.Tensor, cell_size: float, step: float,

@@ -5,6 +5,7 @@ call these functions.
 """
 
 from lerobot_uncgrasp.perception.normals import normals_from_height
+from lerobot_uncgrasp.perception.surfaces import largest_neighbour_step, surface_centred_pixels
 from lerobot_uncgrasp.perception.topdown import (
     COLOR_LEVELS,
     TopDownMaps,
@@ -16,6 +17,6 @@ from lerobot_uncgrasp.perception.topdown import (
 )
 
 __all__ = [
-    "COLOR_LEVELS", "TopDownMaps", "camera_rays", "color_to_unit", "depth_to_points", "normals_from_height", "project_to_grid",
-    "valid_depth",
+    "COLOR_LEVELS", "TopDownMaps", "camera_rays", "color_to_unit", "depth_to_points", "largest_neighbour_step",
+    "normals_from_height", "project_to_grid", "surface_centred_pixels", "valid_depth",
 ]

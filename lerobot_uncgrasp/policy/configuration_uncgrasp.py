@@ -126,6 +126,16 @@ class UncGraspConfig(PreTrainedConfig):
     # held-out hard scenes: 2 / 4 turns +2.1 / +0.8 points of success (± 3.7) on the offline MV policy, 2 turns
     # +0.8 ± 3.3 on the shipped online one (docs/results/greedy_rotations). 1: the paper's one pass.
     greedy_rotations: int = 1
+    # > 0 [m]: a greedy decision moves its pick to the middle of the pick's surface, as the twin's oracle centres
+    # its own grasps (`perception.surface_centred_pixels`): to the cell nearest the centroid of the cells within
+    # this radius that lie on the pick's surface (4-connected to it, no height step above
+    # `pick_centring_max_step` [m]). The grasp is read at the moved cell: its height, A_mu and Q. A learned
+    # pick lands one or two cells from a face's edge, where the lip overhangs: on the 20 validation scenes 31-35
+    # in 100 of the learned policies' block picks found no seal, against 15 for the heuristic labels
+    # (docs/results/block_geometry). Exploring actors ignore it (every online run learned without it).
+    # 0: the argmax pixel itself (the paper).
+    pick_centring_radius: float = 0.0
+    pick_centring_max_step: float = 0.008
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -275,6 +285,10 @@ class UncGraspConfig(PreTrainedConfig):
                              f"{self.retry_exclusion_radius}, {self.retry_min_height_change}")
         if self.greedy_rotations not in (1, 2, 4):
             raise ValueError(f"greedy_rotations must be 1, 2 or 4 quarter-turn views, got {self.greedy_rotations}")
+        if not (math.isfinite(self.pick_centring_radius) and self.pick_centring_radius >= 0) or not (
+                math.isfinite(self.pick_centring_max_step) and self.pick_centring_max_step > 0):
+            raise ValueError(f"pick_centring_radius must be >= 0 and pick_centring_max_step > 0 [m], got "
+                             f"{self.pick_centring_radius}, {self.pick_centring_max_step}")
         if self.pick_erosion < 0:
             raise ValueError(f"pick_erosion must be >= 0 cells, got {self.pick_erosion}")
         if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:

@@ -31,7 +31,7 @@ from lerobot_uncgrasp.constants import (
     TARGET_ACTION,
     TARGET_Q,
 )
-from lerobot_uncgrasp.perception import normals_from_height
+from lerobot_uncgrasp.perception import normals_from_height, surface_centred_pixels
 from lerobot_uncgrasp.perception.normals import normals_radius
 from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
 from lerobot_uncgrasp.policy.losses import quantile_huber_loss
@@ -63,7 +63,8 @@ class UncGraspPolicy(PreTrainedPolicy):
     Attributes set by the caller: `explore` (bool, default False: greedy argmax Q with the mean
     action, as evaluation requires); `set_online_step(step)` drives the cosine UCB schedule.
     After every `select_action`, `last_selection` holds per-sample `pixel` (B, 2) long (-1 for
-    no grasp), `q` (B,) the ensemble's Q of the executed grasp, `uncertainty` (B,) the configured
+    no grasp), `ranked_pixel` (B, 2) the pixel the score ranked first (`pixel` unless `pick_centring_radius`
+    moved it), `q` (B,) the ensemble's Q of the executed grasp, `uncertainty` (B,) the configured
     uncertainty map at that pixel, `delta` (float, the UCB ratio used; 0 unless UCB explored),
     `no_grasp` (B,) bool and `diagnostics` (`uncertainty.selection_diagnostics`: the UCB bonus
     against the Q gap, whether exploration changed the choice, the agents' spread there).
@@ -314,8 +315,9 @@ class UncGraspPolicy(PreTrainedPolicy):
 
         Greedy: argmax Q with A_mu. Exploring with `ucb`: argmax Q + delta * V with A_mu; with `sac`:
         an action map sampled from the ensemble's Gaussian policy, argmax of Q on it, the sampled
-        action there. Only pixels with valid depth that were not refused in this episode
-        (`exclude_pixel`) are candidates. A sample gets a NaN action and `no_grasp` True, with the
+        action there. A greedy decision with `pick_centring_radius` moves that pixel to the middle of
+        its surface (`perception.surface_centred_pixels`) and reads the grasp there. Only pixels with
+        valid depth that were not refused in this episode (`exclude_pixel`) are candidates. A sample gets a NaN action and `no_grasp` True, with the
         reason in `last_selection["reason"]`, when no candidate is left, or when the network's score
         or action is not finite at any valid pixel: a network that outputs NaN or inf is broken,
         and none of its grasps is trusted."""
@@ -358,6 +360,11 @@ class UncGraspPolicy(PreTrainedPolicy):
             best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
             too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
             no_grasp = no_grasp | too_low
+        ranked = torch.stack([rows, cols], dim=1)
+        if self.config.pick_centring_radius > 0 and not explore:
+            centred = surface_centred_pixels(height, candidates, ranked, self.config.pick_centring_radius / self.grid.cell_size,
+                                             self.config.pick_centring_max_step)
+            rows, cols = torch.where(no_grasp[:, None], ranked, centred).unbind(dim=1)
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
         alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
@@ -367,6 +374,7 @@ class UncGraspPolicy(PreTrainedPolicy):
         v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
+        ranked[no_grasp] = -1
         reasons = [(f"the best grasp's Q is below min_grasp_q = {self.config.min_grasp_q:g}: nothing looks graspable"
                     if too_low[b] else self._no_grasp_reason(mask[b], finite[b], candidates[b])) if no_grasp[b] else ""
                    for b in range(B)]
@@ -374,7 +382,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             logger.error("uncgrasp: no grasp, %s", next(r for r, bad in zip(reasons, broken.tolist(), strict=True) if bad))
         diagnostics = selection_diagnostics(maps["q"], internals["u"], maps["member_q"], candidates, pixel,
                                             self.ucb_delta if self.config.exploration == "ucb" else 0.0)
-        self.last_selection = {"pixel": pixel, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
+        self.last_selection = {"pixel": pixel, "ranked_pixel": ranked, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
                                "reason": reasons, "diagnostics": diagnostics}
         if self.config.retry_exclusion_radius > 0:
             self._last_pick = (pixel.clone(), height.clone(), mask.clone())

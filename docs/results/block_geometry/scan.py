@@ -33,11 +33,12 @@ from scipy import ndimage
 
 from lerobot_uncgrasp.cell.workspace import approach_from_angles
 from lerobot_uncgrasp.constants import OBS_COLOR
-from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels, largest_neighbour_step, rim_geometry
+from lerobot_uncgrasp.datasets.labels import LabelConfig, heuristic_labels, rim_geometry
 from lerobot_uncgrasp.datasets.make_dataset import empty_bin_background
 from lerobot_uncgrasp.eval.metrics import failure_verdict
 from lerobot_uncgrasp.eval.run import LabelsGrasper, PolicyGrasper, default_eval_env, run_episodes
 from lerobot_uncgrasp.online.actor import make_grasp_env
+from lerobot_uncgrasp.perception import largest_neighbour_step
 from lerobot_uncgrasp.sim.oracle import _resting_on, lift_acceleration, oracle_action
 from lerobot_uncgrasp.sim.suction import predicted_lift_load
 
@@ -46,7 +47,7 @@ RADII = (0.02, 0.035, 0.05, 0.065)  # windows of the local-centroid features [m]
 
 
 def neighbour_step(maps: np.ndarray) -> np.ndarray:
-    """(H, W): `labels.largest_neighbour_step` of maps (C, H, W) or (H, W)."""
+    """(H, W): `perception.largest_neighbour_step` of maps (C, H, W) or (H, W)."""
     t = torch.from_numpy(np.asarray(maps, dtype=np.float64))
     return largest_neighbour_step(t.reshape(1, -1, *t.shape[-2:]))[0].numpy()
 

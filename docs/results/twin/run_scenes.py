@@ -67,6 +67,7 @@ def cup_disc(center: tuple[int, int], shape: tuple[int, int], radius_cells: floa
 
 
 EXCLUSION_SCALE = 1.0  # the no-repeat discs' radius in cup radii (--exclusion_scale)
+CENTRING_RADIUS = 0.022  # [m]: 7 cells of the 96x128 grid, the radius docs/results/block_geometry measured centring with
 
 
 def cup_radius_cells(env) -> float:
@@ -225,42 +226,6 @@ class RimCheckedGrasper(PolicyGrasper):
             self.policy._excluded = kept
 
 
-class CentredGrasper(PolicyGrasper):
-    """The checkpoint's greedy pick, moved as the oracle centres its own (`oracle._centred`), on the height map: to
-    the cell nearest the centroid of the cells within 1.3 cup radii that are 4-connected to the pick on its surface
-    (no height step above 8 mm). Next to an edge the centroid moves away from it. The tilt stays the pick's. A
-    measurement of the seal misses of docs/results/block_geometry, not a policy option."""
-
-    def act(self, env):
-        from scipy import ndimage
-
-        from lerobot_uncgrasp.datasets.labels import largest_neighbour_step
-
-        action = super().act(env)
-        if action is None:
-            return None
-        r, c = (int(v) for v in self.policy.last_selection["pixel"][0].tolist())
-        maps, grid = env.unwrapped.last_maps, env.unwrapped.scene.grid
-        h = np.where(maps.mask, maps.height, np.nan).astype(np.float64)
-        k = int(np.ceil(1.3 * 0.015 / grid.cell_size))
-        r0, c0 = max(0, r - k), max(0, c - k)
-        win = h[r0:r + k + 1, c0:c + k + 1]
-        rows, cols = np.indices(win.shape)
-        near = (np.hypot(rows + r0 - r, cols + c0 - c) <= k) & (np.abs(win - h[r, c]) <= 0.008)
-        step = largest_neighbour_step(torch.from_numpy(win)[None, None])[0].numpy()
-        surface = near & ~(step > 0.008)  # a cell with a neighbour more than 8 mm off is on no surface
-        surface[r - r0, c - c0] = True
-        lab, _ = ndimage.label(surface)
-        mine = lab == lab[r - r0, c - c0]
-        rr, cc = np.nonzero(mine)
-        best = int(np.argmin(np.hypot(rr - rr.mean(), cc - cc.mean())))
-        nr, nc = int(rr[best] + r0), int(cc[best] + c0)
-        x, y = grid.pixel_to_xy(nr, nc)
-        action = np.array(action, dtype=np.float32)
-        action[:3] = (x, y, grid.floor_z + maps.height[nr, nc])
-        return action
-
-
 class ColorBlindGrasper(PolicyGrasper):
     """The checkpoint on maps whose color is flattened to its mean per channel: what the policy grasps from geometry
     and validity alone (which cue lets it grasp the clear objects whose depth reads the floor)."""
@@ -329,8 +294,8 @@ def main():
             grasper = LabelsGrasper(LabelConfig(**json.loads(path)))
         elif kind in ("rim-checked", "rim-checked-known"):
             grasper = RimCheckedGrasper(path, known_only=kind == "rim-checked-known")
-        elif kind == "centred":
-            grasper = CentredGrasper(path)
+        elif kind == "centred":  # the checkpoint with the policy's pick centring (UncGraspConfig.pick_centring_radius)
+            grasper = make_grasper(path, "cpu", 0)
         elif kind == "color-blind":
             grasper = ColorBlindGrasper(path)
         elif kind == "oracle-mass-blind":
@@ -343,6 +308,8 @@ def main():
             overrides = json.loads(args.policy_overrides)
             if args.lcb:
                 overrides["greedy_lcb_ratio"] = args.lcb
+            if kind == "centred":
+                overrides.setdefault("pick_centring_radius", CENTRING_RADIUS)
             refuse_a_learning_time_retry_setting(grasper.policy.config, overrides, args.method)
             for name, value in overrides.items():
                 setattr(grasper.policy.config, name, value)

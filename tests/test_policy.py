@@ -296,8 +296,8 @@ def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_gras
     from lerobot_uncgrasp.perception import surface_centred_pixels
 
     batch = random_maps(B=2)
-    batch[OBS_HEIGHT] = torch.zeros(2, 1, H, W)
-    batch[OBS_HEIGHT][:, :, 4:16, 4:20] = 0.05  # one wide face: wherever the argmax lands on it, its middle is elsewhere
+    # Strips 5 cells wide, 50 mm apart in height: a pick anywhere but a strip's middle column has its middle elsewhere.
+    batch[OBS_HEIGHT] = (0.05 * ((torch.arange(W) // 5) % 2)).expand(2, 1, H, W).clone()
     plain, centring = make_policy(), make_policy(pick_centring_radius=0.05)
     centring.load_state_dict(plain.state_dict())
     with torch.no_grad():
@@ -308,7 +308,7 @@ def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_gras
     pixel = centring.last_selection["pixel"]
     radius = 0.05 / centring.grid.cell_size
     expected = surface_centred_pixels(batch[OBS_HEIGHT][:, 0], batch[OBS_MASK][:, 0] > 0.5, argmax, radius, 0.008)
-    assert torch.equal(pixel, expected) and (pixel != argmax).any()
+    assert torch.equal(pixel, expected) and (pixel != argmax).any(dim=1).all()  # each pick moved
     assert torch.equal(centring.last_selection["ranked_pixel"], argmax)
     b, r, c = torch.arange(2), pixel[:, 0], pixel[:, 1]
     x, y = centring.grid.pixel_to_xy(r.float(), c.float())
@@ -319,6 +319,14 @@ def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_gras
     centring.reset(), plain.reset()
     centring.select_action(batch, explore=True), plain.select_action(batch, explore=True)
     assert torch.equal(centring.last_selection["pixel"], plain.last_selection["pixel"])  # explorers pick as they learned
+    centring.config.pick_centring_when_exploring = True
+    centring.reset(), plain.reset()
+    centring.select_action(batch, explore=True), plain.select_action(batch, explore=True)
+    explored = plain.last_selection["pixel"]
+    assert torch.equal(centring.last_selection["ranked_pixel"], explored)
+    assert torch.equal(centring.last_selection["pixel"], surface_centred_pixels(
+        batch[OBS_HEIGHT][:, 0], batch[OBS_MASK][:, 0] > 0.5, explored, radius, 0.008))
+    assert (centring.last_selection["pixel"] != explored).any()
     for bad in (dict(pick_centring_radius=-0.01), dict(pick_centring_radius=float("nan")), dict(pick_centring_max_step=0.0)):
         with pytest.raises(ValueError, match="pick_centring"):
             UncGraspConfig(**SMALL, **bad)

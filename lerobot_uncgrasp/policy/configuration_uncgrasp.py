@@ -132,10 +132,12 @@ class UncGraspConfig(PreTrainedConfig):
     # `pick_centring_max_step` [m]). The grasp is read at the moved cell: its height, A_mu and Q. A learned
     # pick lands one or two cells from a face's edge, where the lip overhangs: on the 20 validation scenes 31-35
     # in 100 of the learned policies' block picks found no seal, against 15 for the heuristic labels
-    # (docs/results/block_geometry). Exploring actors ignore it (every online run learned without it).
+    # (docs/results/block_geometry, docs/results/pick_centring). Exploring actors ignore it unless
+    # `pick_centring_when_exploring` (the online runs before session 25 learned without it).
     # 0: the argmax pixel itself (the paper).
     pick_centring_radius: float = 0.0
     pick_centring_max_step: float = 0.008
+    pick_centring_when_exploring: bool = False
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 

@@ -315,8 +315,8 @@ class UncGraspPolicy(PreTrainedPolicy):
 
         Greedy: argmax Q with A_mu. Exploring with `ucb`: argmax Q + delta * V with A_mu; with `sac`:
         an action map sampled from the ensemble's Gaussian policy, argmax of Q on it, the sampled
-        action there. A greedy decision with `pick_centring_radius` moves that pixel to the middle of
-        its surface (`perception.surface_centred_pixels`) and reads the grasp there. Only pixels with
+        action there. A greedy decision (any, with `pick_centring_when_exploring`) with
+        `pick_centring_radius` moves that pixel to the middle of its surface (`perception.surface_centred_pixels`) and reads the grasp there. Only pixels with
         valid depth that were not refused in this episode (`exclude_pixel`) are candidates. A sample gets a NaN action and `no_grasp` True, with the
         reason in `last_selection["reason"]`, when no candidate is left, or when the network's score
         or action is not finite at any valid pixel: a network that outputs NaN or inf is broken,
@@ -361,7 +361,7 @@ class UncGraspPolicy(PreTrainedPolicy):
             too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
             no_grasp = no_grasp | too_low
         ranked = torch.stack([rows, cols], dim=1)
-        if self.config.pick_centring_radius > 0 and not explore:
+        if self.config.pick_centring_radius > 0 and (not explore or self.config.pick_centring_when_exploring):
             centred = surface_centred_pixels(height, candidates, ranked, self.config.pick_centring_radius / self.grid.cell_size,
                                              self.config.pick_centring_max_step)
             rows, cols = torch.where(no_grasp[:, None], ranked, centred).unbind(dim=1)
@@ -380,7 +380,8 @@ class UncGraspPolicy(PreTrainedPolicy):
                    for b in range(B)]
         if broken.any():
             logger.error("uncgrasp: no grasp, %s", next(r for r, bad in zip(reasons, broken.tolist(), strict=True) if bad))
-        diagnostics = selection_diagnostics(maps["q"], internals["u"], maps["member_q"], candidates, pixel,
+        # The decision the score made: centring moves the grasp, not the choice exploration made.
+        diagnostics = selection_diagnostics(maps["q"], internals["u"], maps["member_q"], candidates, ranked,
                                             self.ucb_delta if self.config.exploration == "ucb" else 0.0)
         self.last_selection = {"pixel": pixel, "ranked_pixel": ranked, "q": q_at, "uncertainty": v_at, "delta": delta, "no_grasp": no_grasp,
                                "reason": reasons, "diagnostics": diagnostics}

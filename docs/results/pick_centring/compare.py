@@ -73,9 +73,9 @@ def main(out: Path, specs: list[str]) -> None:
     plotted = []
     for group, members in groups.items():
         for label, pair in members:
-            line, d = row(label, [pair])
+            line, d = row(f"{group} {label}", [pair])
             print(line)
-            plotted.append((label, d))
+            plotted.append((f"{group} {label}", d))
     everything = [pair for members in groups.values() for _, pair in members]
     for group, members in groups.items():
         if len(members) > 1:

@@ -226,6 +226,27 @@ class RimCheckedGrasper(PolicyGrasper):
             self.policy._excluded = kept
 
 
+class LabelsCentredGrasper(LabelsGrasper):
+    """The heuristic labels' best grasp moved to the middle of its surface as the policy's `pick_centring_radius`
+    moves a greedy pick (`perception.surface_centred_pixels`, CENTRING_RADIUS, 8 mm steps), the labels' tilt read at
+    the moved cell: the reference for a policy evaluated with the centring."""
+
+    def act(self, env):
+        from lerobot_uncgrasp.perception import surface_centred_pixels
+
+        labels = self.labels(env)
+        if labels.q.max() <= 0:
+            return None
+        maps, grid = env.unwrapped.last_maps, env.unwrapped.scene.grid
+        pick = torch.tensor([np.unravel_index(int(np.argmax(labels.q)), labels.q.shape)])
+        allowed = torch.from_numpy(maps.mask & (labels.q > 0))[None]
+        r, c = surface_centred_pixels(torch.from_numpy(maps.height.astype(np.float32))[None], allowed, pick,
+                                      CENTRING_RADIUS / grid.cell_size, 0.008)[0].tolist()
+        x, y = grid.pixel_to_xy(r, c)
+        alpha, beta = labels.action[:, r, c]
+        return np.array([x, y, grid.floor_z + float(maps.height[r, c]), alpha, beta], dtype=np.float32)
+
+
 class ColorBlindGrasper(PolicyGrasper):
     """The checkpoint on maps whose color is flattened to its mean per channel: what the policy grasps from geometry
     and validity alone (which cue lets it grasp the clear objects whose depth reads the floor)."""
@@ -286,6 +307,8 @@ def main():
             grasper = NoRepeatDiscGrasper(path)
         elif kind == "labels-no-repeat-disc":
             grasper = LabelsNoRepeatDiscGrasper()
+        elif kind == "labels-centred":  # labels-centred= (nothing after the =)
+            grasper = LabelsCentredGrasper()
         elif kind == "labels-near":
             grasper = LabelsNearBestGrasper(float(path))
         elif kind == "labels-lever":  # the heuristic labels with LabelConfig.lever_scale = the given metres

@@ -10,7 +10,8 @@ H60=docs/results/held_out_60/metrics
 ONLINE=(cc_epi_from14k_s0 cc_epi_from14k_s4 cc_epi_from14k_s5 cc_epi_from14k_s6 cc_sac_from14k_s3 cc_sac_from14k_s4
         cc_sac_from14k_s5 cc_aleatoric_from14k_s1 cc_aleatoric_from14k_s2 cc_aleatoric_from14k_s3 cc_total_from14k_s1
         cc_total_from14k_s2 cc_total_from14k_s3)
-NEW=(cc_mv14000_anneal "${ONLINE[@]}" labels_centred epic_from14k_s5 epic_from14k_s6 epic_from14k_s7)
+NEW=(cc_mv14000_anneal "${ONLINE[@]}" labels_centred epic_from14k_s5 epic_from14k_s6 epic_from14k_s7
+     qr_offline cc_qr_offline qr_epi_s0 cc_qr_epi_s0)
 spec() {  # GROUP LABEL NAME: "GROUP:LABEL=centred,plain" when both evaluations exist
   local c p
   c=$(found cc_$3); p=$(found $3)
@@ -45,6 +46,10 @@ LABELS_C=$(found labels_centred)
   pair "the labels, centred - the labels" "$LABELS_C" "$H60/labels_v"
   pair "epistemic adaptive learning with centred exploration ($(seeds $EPIC)) - the start" "$EPIC" "$CC_START"
   pair "epistemic adaptive learning with centred exploration - learning without it" "$EPIC" "$CC_EPI"
+  pair "offline QR-10: centred - plain" "$(found cc_qr_offline)" "$(found qr_offline)"
+  pair "epistemic adaptive QR-10: centred - plain" "$(found cc_qr_epi_s0)" "$(found qr_epi_s0)"
+  pair "epistemic adaptive QR-10 - offline QR-10, both centred" "$(found cc_qr_epi_s0)" "$(found cc_qr_offline)"
+  pair "epistemic adaptive QR-10 - offline QR-10, both plain" "$(found qr_epi_s0)" "$(found qr_offline)"
   true
 } > $D/paired.md
 mapfile -t METHODS < <(opt "epistemic adaptive" $P/cc_epi; opt "sac" $P/cc_sac; opt "aleatoric adaptive" $P/cc_aleatoric

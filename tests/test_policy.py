@@ -316,6 +316,12 @@ def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_gras
     torch.testing.assert_close(action[:, 2], centring.grid.floor_z + batch[OBS_HEIGHT][b, 0, r, c])
     torch.testing.assert_close(action[:, 3:], maps["action_map"][b, :, r, c])  # the tilt of the moved cell
     torch.testing.assert_close(centring.last_selection["q"], maps["q"][b, r, c])
+    keeping = make_policy(pick_centring_radius=0.05, pick_centring_keeps_tilt=True)
+    keeping.load_state_dict(plain.state_dict())
+    kept = keeping.select_action(batch, explore=False)
+    torch.testing.assert_close(kept[:, :3], action[:, :3])  # the same moved cell
+    torch.testing.assert_close(kept[:, 3:], maps["action_map"][b, :, argmax[:, 0], argmax[:, 1]])  # the ranked tilt
+    assert not torch.allclose(kept[:, 3:], action[:, 3:])
     centring.reset(), plain.reset()
     centring.select_action(batch, explore=True), plain.select_action(batch, explore=True)
     assert torch.equal(centring.last_selection["pixel"], plain.last_selection["pixel"])  # explorers pick as they learned

@@ -138,6 +138,10 @@ class UncGraspConfig(PreTrainedConfig):
     pick_centring_radius: float = 0.0
     pick_centring_max_step: float = 0.008
     pick_centring_when_exploring: bool = False
+    # True: the moved grasp keeps the ranked pixel's tilt (A_mu there) instead of the moved cell's. On a clear
+    # object's speckled heights the actor's tilt one cell away is not the one it chose; on two checkpoints the
+    # moved cell's tilt cost the transparent grasps 6-24 points of their held share (docs/results/pick_centring).
+    pick_centring_keeps_tilt: bool = False
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 

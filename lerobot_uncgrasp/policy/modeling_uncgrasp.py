@@ -367,7 +367,8 @@ class UncGraspPolicy(PreTrainedPolicy):
             rows, cols = torch.where(no_grasp[:, None], ranked, centred).unbind(dim=1)
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
-        alpha, beta = action_map[batch_index, :, rows, cols].unbind(dim=1)
+        tilt_at = ranked.clamp_min(0) if self.config.pick_centring_keeps_tilt else torch.stack([rows, cols], dim=1)
+        alpha, beta = action_map[batch_index, :, tilt_at[:, 0], tilt_at[:, 1]].unbind(dim=1)
         action = torch.stack([x, y, z, alpha, beta], dim=1)
         action[no_grasp] = torch.nan
         q_at = torch.where(no_grasp, torch.nan, q_map[batch_index, rows, cols])  # Q of the executed grasp

@@ -316,12 +316,27 @@ def test_pick_centring_moves_a_greedy_pick_to_its_face_middle_and_reads_the_gras
     torch.testing.assert_close(action[:, 2], centring.grid.floor_z + batch[OBS_HEIGHT][b, 0, r, c])
     torch.testing.assert_close(action[:, 3:], maps["action_map"][b, :, r, c])  # the tilt of the moved cell
     torch.testing.assert_close(centring.last_selection["q"], maps["q"][b, r, c])
-    keeping = make_policy(pick_centring_radius=0.05, pick_centring_keeps_tilt=True)
+    keeping = make_policy(pick_centring_radius=0.05, pick_centring_tilt="ranked")
     keeping.load_state_dict(plain.state_dict())
     kept = keeping.select_action(batch, explore=False)
+    ranked_tilt = maps["action_map"][b, :, argmax[:, 0], argmax[:, 1]]
     torch.testing.assert_close(kept[:, :3], action[:, :3])  # the same moved cell
-    torch.testing.assert_close(kept[:, 3:], maps["action_map"][b, :, argmax[:, 0], argmax[:, 1]])  # the ranked tilt
+    torch.testing.assert_close(kept[:, 3:], ranked_tilt)
     assert not torch.allclose(kept[:, 3:], action[:, 3:])
+    # "critic": of the two tilts, the one the ensemble rates higher at the moved cell, judged here through the
+    # critic's per-pixel path on the gathered embedding (the policy evaluates the whole map).
+    with torch.no_grad():
+        critic_emb = plain.model.encode(plain._inputs(batch)[1])[1]
+        q_ranked = plain.model.critic_q_at(critic_emb, pixel, ranked_tilt).mean(dim=1)
+        q_moved = plain.model.critic_q_at(critic_emb, pixel, action[:, 3:]).mean(dim=1)
+    judging = make_policy(pick_centring_radius=0.05, pick_centring_tilt="critic")
+    judging.load_state_dict(plain.state_dict())
+    judged = judging.select_action(batch, explore=False)
+    torch.testing.assert_close(judged[:, :3], action[:, :3])
+    torch.testing.assert_close(judged[:, 3:], torch.where((q_ranked > q_moved)[:, None], ranked_tilt, action[:, 3:]))
+    torch.testing.assert_close(judging.last_selection["q"], torch.maximum(q_ranked, q_moved))
+    with pytest.raises(ValueError, match="pick_centring_tilt"):
+        UncGraspConfig(**SMALL, pick_centring_tilt="normal")
     centring.reset(), plain.reset()
     centring.select_action(batch, explore=True), plain.select_action(batch, explore=True)
     assert torch.equal(centring.last_selection["pixel"], plain.last_selection["pixel"])  # explorers pick as they learned

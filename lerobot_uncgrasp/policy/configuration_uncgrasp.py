@@ -22,6 +22,7 @@ LR_SCHEDULES = ("constant", "cosine")
 CRITICS = ("mv", "qr")
 EXPLORATIONS = ("sac", "ucb")
 BOOTSTRAPS = ("poisson", "bernoulli", "none")
+PICK_CENTRING_TILTS = ("moved", "ranked", "critic")
 MAP_KEYS = (OBS_COLOR, OBS_HEIGHT, OBS_MASK)
 MAP_CHANNELS = {OBS_COLOR: 3, OBS_HEIGHT: 1, OBS_MASK: 1}
 ACTION_DIM = 5  # x, y, z, alpha, beta
@@ -138,10 +139,13 @@ class UncGraspConfig(PreTrainedConfig):
     pick_centring_radius: float = 0.0
     pick_centring_max_step: float = 0.008
     pick_centring_when_exploring: bool = False
-    # True: the moved grasp keeps the ranked pixel's tilt (A_mu there) instead of the moved cell's. On a clear
-    # object's speckled heights the actor's tilt one cell away is not the one it chose; on two checkpoints the
-    # moved cell's tilt cost the transparent grasps 6-24 points of their held share (docs/results/pick_centring).
-    pick_centring_keeps_tilt: bool = False
+    # Which tilt the moved grasp executes: "moved" (A_mu at the moved cell), "ranked" (A_mu at the ranked pixel) or
+    # "critic" (of those two, the one the ensemble's Q rates higher at the moved cell). On a clear object's speckled
+    # heights the actor's tilt one cell away is not the one it chose: the moved cell's tilt cost the transparent
+    # grasps 6-24 points of their held share on two checkpoints, and "ranked" wins them back but gives back part of
+    # the blocks; "critic" held level with "moved" on the 14k pair, +0.4 points of success (± 3.0 each), on the 60
+    # held-out hard scenes (docs/results/pick_centring, section 6).
+    pick_centring_tilt: str = "moved"
     ucb_schedule: str = "fixed"  # "fixed" or "cosine" (ucb_ratio -> 0 over ucb_schedule_steps online steps)
     ucb_schedule_steps: int = 3000  # online learner steps (uncgrasp-online) or attempts (uncgrasp-record)
 
@@ -295,6 +299,8 @@ class UncGraspConfig(PreTrainedConfig):
                 math.isfinite(self.pick_centring_max_step) and self.pick_centring_max_step > 0):
             raise ValueError(f"pick_centring_radius must be >= 0 and pick_centring_max_step > 0 [m], got "
                              f"{self.pick_centring_radius}, {self.pick_centring_max_step}")
+        if self.pick_centring_tilt not in PICK_CENTRING_TILTS:
+            raise ValueError(f"pick_centring_tilt must be one of {PICK_CENTRING_TILTS}, got {self.pick_centring_tilt!r}")
         if self.pick_erosion < 0:
             raise ValueError(f"pick_erosion must be >= 0 cells, got {self.pick_erosion}")
         if not self.trunk_channels or min(self.trunk_channels) < 1 or self.trunk_blocks < 0 or self.head_hidden < 1:

@@ -367,11 +367,14 @@ class UncGraspPolicy(PreTrainedPolicy):
             rows, cols = torch.where(no_grasp[:, None], ranked, centred).unbind(dim=1)
         x, y = self.grid.pixel_to_xy(rows.to(score.dtype), cols.to(score.dtype))
         z = self.grid.floor_z + height[batch_index, rows, cols]
-        tilt_at = ranked.clamp_min(0) if self.config.pick_centring_keeps_tilt else torch.stack([rows, cols], dim=1)
-        alpha, beta = action_map[batch_index, :, tilt_at[:, 0], tilt_at[:, 1]].unbind(dim=1)
-        action = torch.stack([x, y, z, alpha, beta], dim=1)
+        tilt, q_at = action_map[batch_index, :, rows, cols], q_map[batch_index, rows, cols]
+        if self.config.pick_centring_tilt != "moved":
+            own_q = q_map if explore and self.config.exploration == "sac" else maps["q"]  # Q of action_map, unturned
+            tilt, q_at = self._centred_tilt(internals["state_features"], action_map, ranked.clamp_min(0), rows, cols, tilt,
+                                            own_q[batch_index, rows, cols])
+        action = torch.cat([torch.stack([x, y, z], dim=1), tilt], dim=1)
         action[no_grasp] = torch.nan
-        q_at = torch.where(no_grasp, torch.nan, q_map[batch_index, rows, cols])  # Q of the executed grasp
+        q_at = torch.where(no_grasp, torch.nan, q_at)  # Q of the executed grasp
         v_at = torch.where(no_grasp, torch.nan, internals["v"][batch_index, rows, cols])
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
@@ -389,6 +392,20 @@ class UncGraspPolicy(PreTrainedPolicy):
         if self.config.retry_exclusion_radius > 0:
             self._last_pick = (pixel.clone(), height.clone(), mask.clone())
         return action
+
+    def _centred_tilt(self, state_features: Tensor, action_map: Tensor, ranked: Tensor, rows: Tensor, cols: Tensor,
+                      moved_tilt: Tensor, moved_q: Tensor) -> tuple[Tensor, Tensor]:
+        """The tilt (B, 2) a centred grasp executes at (rows, cols) by `pick_centring_tilt`, and the ensemble's Q (B,)
+        of that tilt there: the ranked pixel's A_mu, or whichever of it and the moved cell's A_mu rates higher."""
+        B, _, H, W = action_map.shape
+        batch_index = torch.arange(B, device=action_map.device)
+        ranked_tilt = action_map[batch_index, :, ranked[:, 0], ranked[:, 1]]
+        uniform = ranked_tilt[:, None, :, None, None].expand(B, 1, 2, H, W)  # the critic reads each pixel's action alone
+        ranked_q = self.model.critic_q(state_features, uniform).mean(dim=1)[batch_index, rows, cols]
+        if self.config.pick_centring_tilt == "ranked":
+            return ranked_tilt, ranked_q
+        better = (ranked_q > moved_q)[:, None]
+        return torch.where(better, ranked_tilt, moved_tilt), torch.maximum(ranked_q, moved_q)
 
     def _pick_discs(self, pixel: Tensor, H: int, W: int, radius_m: float | None = None) -> Tensor:
         """(B, H, W) bool: the cells within `radius_m` (default `retry_exclusion_radius`) of each sample's pick

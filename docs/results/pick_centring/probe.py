@@ -18,12 +18,22 @@ from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, run_episo
 RULES = {"min_grasp_q": 0.1, "retry_area_radius": 0.045}
 
 
-class ProbedGrasper(PolicyGrasper):
-    def __init__(self, path: str, radius: float):
+class CentringProbe(PolicyGrasper):
+    """A centring checkpoint with the shipped greedy rules, one row per pick in `rows`, completed by the outcome."""
+
+    def __init__(self, path: str, radius: float, **overrides):
         super().__init__(path)
-        for name, value in {**RULES, "pick_centring_radius": radius}.items():
+        for name, value in {**RULES, "pick_centring_radius": radius, **overrides}.items():
             setattr(self.policy.config, name, value)
         self.rows: list[dict] = []
+
+    def outcome(self, scene_seed: int, info: dict) -> None:
+        super().outcome(scene_seed, info)
+        if self.rows and "held" not in self.rows[-1]:
+            self.rows[-1].update(held=bool(info.get("grasp_success", False)), scene=int(scene_seed))
+
+
+class ProbedGrasper(CentringProbe):
 
     def act(self, env):
         action = super().act(env)
@@ -43,11 +53,6 @@ class ProbedGrasper(PolicyGrasper):
                           "missing_share": float(1.0 - maps.mask[disc].mean()),
                           "height_mm": float(1000 * maps.height[r0, c0])})
         return action
-
-    def outcome(self, scene_seed: int, info: dict) -> None:
-        super().outcome(scene_seed, info)
-        if self.rows and "held" not in self.rows[-1]:
-            self.rows[-1]["held"] = bool(info.get("grasp_success", False))
 
 
 def main() -> None:

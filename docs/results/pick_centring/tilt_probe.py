@@ -22,18 +22,14 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+from probe import CentringProbe
 
-from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, run_episodes
-
-RULES = {"min_grasp_q": 0.1, "retry_area_radius": 0.045}
+from lerobot_uncgrasp.eval.run import default_eval_env, run_episodes
 
 
-class TiltProbe(PolicyGrasper):
+class TiltProbe(CentringProbe):
     def __init__(self, path: str, radius: float):
-        super().__init__(path)
-        for name, value in {**RULES, "pick_centring_radius": radius, "pick_centring_tilt": "moved"}.items():
-            setattr(self.policy.config, name, value)
-        self.rows: list[dict] = []
+        super().__init__(path, radius, pick_centring_tilt="moved")
 
     def act(self, env):
         batch = self.observation(env)
@@ -55,7 +51,6 @@ class TiltProbe(PolicyGrasper):
         window = maps.height[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
         seals = {name: scene.predict_seal(a) for name, a in (("plain", plain), ("moved", action), ("kept", kept))}
         self.rows.append({
-            "scene": int(env.unwrapped.scene_seed) if hasattr(env.unwrapped, "scene_seed") else -1,
             "class": scene.object_class_of(scene.target_object(action)),
             "moved_cells": float(np.hypot(r - r0, c - c0)),
             "tilt_moved": [float(v) for v in action[3:5]], "tilt_ranked": ranked_tilt.tolist(),
@@ -66,11 +61,6 @@ class TiltProbe(PolicyGrasper):
             **{f"angle_{k}": float(s.angle) for k, s in seals.items()},
         })
         return action
-
-    def outcome(self, scene_seed: int, info: dict) -> None:
-        super().outcome(scene_seed, info)
-        if self.rows and "held" not in self.rows[-1]:
-            self.rows[-1].update(held=bool(info.get("grasp_success", False)), scene=int(scene_seed))
 
 
 RULES_TO_TRY = {

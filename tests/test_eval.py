@@ -4,14 +4,17 @@ files written (metrics.json, CSV, PNG, map figures), learning curves, the CLI.""
 import csv
 import json
 import os
+import platform
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+import torch
 
 from lerobot_uncgrasp.eval.metrics import EpisodeResult, aggregate
 from lerobot_uncgrasp.eval.plots import normalise
+from lerobot_uncgrasp.reproducibility import CPU_KERNEL_CAPS, CPU_KERNELS_ENV, X86_64
 
 TINY_ENV = dict(task="hard", num_objects=4, max_attempts=3, camera_width=160, camera_height=120, map_height=24, map_width=32)
 
@@ -151,7 +154,11 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
         verdicts = m["verdicts_by_class"]
         assert sum(sum(v.values()) for v in verdicts.values()) == m["attempts"]
         assert sum(v.get("held", 0) for v in verdicts.values()) == m["successes"]
-        assert json.loads((out / "metrics.json").read_text())["attempts"] == m["attempts"]
+        written = json.loads((out / "metrics.json").read_text())
+        assert written["attempts"] == m["attempts"]
+        # What the episodes of a learned policy depend on besides the code (torch's CPU kernels).
+        assert written["environment"]["torch"] == torch.__version__
+        assert written["environment"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
         with open(out / "episodes.csv") as f:
             assert len(list(csv.DictReader(f))) == 1
         assert (out / "episodes.png").stat().st_size > 0
@@ -262,3 +269,25 @@ def test_an_online_run_gets_the_method_and_the_policy_overrides_over_the_checkpo
     assert (policy.actor_lr, policy.critic_lr) == (1e-4, 2e-4)
     assert (policy.exploration, policy.uncertainty, policy.ucb_schedule, policy.ucb_schedule_steps) == ("ucb", "aleatoric", "cosine", 30)
     assert (policy.trunk_channels, policy.trunk_blocks) == ([8, 16], 1)  # the rest is the checkpoint's
+
+
+@pytest.mark.skipif(platform.machine() not in X86_64, reason="the kernel caps are x86-64 instruction sets")
+def test_uncgrasp_caps_torchs_cpu_kernels_at_avx2_unless_the_user_chose_them():
+    """An AVX-512 machine's kernels round differently from an AVX2 one's and the episodes part ways
+    (docs/results/cpu_kernels): LeRobot's plugin discovery imports uncgrasp before any forward pass, and
+    that caps them; variables the user set stay."""
+    probe = ("import os, torch; from lerobot.utils.import_utils import register_third_party_plugins; "
+             "register_third_party_plugins(); "
+             "print(torch.backends.cpu.get_cpu_capability(), os.environ.get('ONEDNN_MAX_CPU_ISA'))")
+    unset = {k: v for k, v in os.environ.items() if k not in CPU_KERNEL_CAPS}
+
+    def kernels(env: dict) -> list[str]:
+        done = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.split()[-2:]
+
+    native = subprocess.run([sys.executable, "-c", "import torch; print(torch.backends.cpu.get_cpu_capability())"],
+                            env=unset, capture_output=True, text=True, timeout=120).stdout.split()[-1]
+    assert kernels(unset) == ["AVX2", "AVX2"]
+    assert kernels(dict(unset, **{CPU_KERNELS_ENV: "native"})) == [native, "None"]
+    assert kernels(dict(unset, ONEDNN_MAX_CPU_ISA="ALL"))[1] == "ALL"  # what the user set stays

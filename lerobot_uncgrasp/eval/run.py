@@ -44,6 +44,7 @@ from lerobot_uncgrasp.eval.metrics import (
 )
 from lerobot_uncgrasp.eval.plots import plot_curves, plot_episode_outcomes, plot_map_figure, plot_per_class
 from lerobot_uncgrasp.registry import register_all
+from lerobot_uncgrasp.reproducibility import software_environment
 
 register_all()
 
@@ -344,6 +345,7 @@ def evaluate(policy_path: str, env_cfg: EnvConfig, scene_seeds: list[int], outpu
         "max_attempts": getattr(env_cfg, "max_attempts", None),
         "scene_seeds": [int(s) for s in scene_seeds],
         "repeats": repeats,
+        "environment": software_environment(),
         **aggregate(episodes),
     }
     if hasattr(grasper, "diagnostics"):  # a learned policy: the UCB bonus against the Q gap, the agents' spread

@@ -46,6 +46,7 @@ from lerobot_uncgrasp.eval.run import (
     make_grasper,
     run_episodes,
 )
+from lerobot_uncgrasp.reproducibility import software_environment
 
 HYBRIDS = ("policy-pixel+labels-tilt", "labels-pixel+policy-tilt")
 
@@ -347,7 +348,7 @@ def main():
     episodes = [found[s] for s in seeds if s in found]
     metrics = {"method": args.method, "policy_path": args.method, "task": env_cfg.task, "num_objects": env_cfg.num_objects,
                "max_attempts": env_cfg.max_attempts, "scene_seeds": [e.scene_seed for e in episodes], "repeats": 1,
-               **aggregate(episodes)}
+               "environment": software_environment(), **aggregate(episodes)}
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     write_episodes_csv(args.out / "episodes.csv", episodes, {"method": args.method})
     plot_episode_outcomes(args.out / "episodes.png", [e.outcomes for e in episodes], title=args.method)

@@ -78,6 +78,17 @@ def with_interval(q: np.ndarray, held: np.ndarray, scenes: np.ndarray, rng) -> d
             for k, v in point.items()}
 
 
+def breakdown(title: str, q: dict[str, np.ndarray], held: np.ndarray, parts: dict[str, np.ndarray]) -> list[str]:
+    """A table of each critic's AUC / mean Q − held share on each part of the grasps (boolean selections)."""
+    lines = ["", f"{title} (AUC / mean Q − held share; grasps, held):", "",
+             "| critic | " + " | ".join(f"{name} ({sel.sum()}, {100 * held[sel].mean():.0f} %)" for name, sel in parts.items()) + " |",
+             "| --- |" + " --- |" * len(parts)]
+    for name, member_q in q.items():
+        cells = [stats(member_q.mean(axis=1)[sel], held[sel]) for sel in parts.values()]
+        lines.append(f"| {name} | " + " | ".join(f"{c['auc']:.3f} / {c['bias']:+.3f}" for c in cells) + " |")
+    return lines
+
+
 def plot_auc_by_class(path: Path, q: dict[str, np.ndarray], held: np.ndarray, object_class: np.ndarray,
                       classes: list[str]) -> None:
     """Bars: each group of critics' AUC (mean over its members, a dot per member), overall and per class."""
@@ -133,30 +144,9 @@ def main() -> None:
         agents = " / ".join(f"{auc(member_q[:, j], held):.3f}" for j in range(member_q.shape[1]))
         lines.append(f"| {name} | {s['auc'][0]:.3f} ± {s['auc'][1]:.3f} | {s['brier'][0]:.3f} ± {s['brier'][1]:.3f} "
                      f"| {s['bias'][0]:+.3f} ± {s['bias'][1]:.3f} | {agents} |")
-    lines += ["", "Per class (AUC / mean Q − held share; grasps, held):", "",
-              "| critic | " + " | ".join(f"{c} ({(grasps['object_class'] == c).sum()}, "
-                                       f"{100 * held[grasps['object_class'] == c].mean():.0f} %)" for c in classes) + " |",
-              "| --- |" + " --- |" * len(classes)]
-    for name, member_q in q.items():
-        cells = []
-        for c in classes:
-            sel = grasps["object_class"] == c
-            st = stats(member_q.mean(axis=1)[sel], held[sel])
-            cells.append(f"{st['auc']:.3f} / {st['bias']:+.3f}")
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += breakdown("Per class", q, held, {str(c): grasps["object_class"] == c for c in classes})
     if len(args.grasps) > 1:
-        lines += ["", "Per recorded grasper (AUC / mean Q − held share):", "",
-                  "| critic | " + " | ".join(f"{g.stem} ({(grasps['source'] == n).sum()}, "
-                                           f"{100 * held[grasps['source'] == n].mean():.0f} %)"
-                                           for n, g in enumerate(args.grasps)) + " |",
-                  "| --- |" + " --- |" * len(args.grasps)]
-        for name, member_q in q.items():
-            cells = []
-            for n in range(len(args.grasps)):
-                sel = grasps["source"] == n
-                st = stats(member_q.mean(axis=1)[sel], held[sel])
-                cells.append(f"{st['auc']:.3f} / {st['bias']:+.3f}")
-            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines += breakdown("Per recorded grasper", q, held, {g.stem: grasps["source"] == n for n, g in enumerate(args.grasps)})
     args.out.write_text("\n".join(lines) + "\n")
     plot_auc_by_class(args.out.with_suffix(".png"), q, held, grasps["object_class"], classes)
     print("\n".join(lines))

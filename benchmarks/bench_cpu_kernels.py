@@ -5,7 +5,7 @@
 
 Each round runs one worker process per kernel choice (UNCGRASP_CPU_KERNELS=avx2, then native), one after the other,
 so that load from other processes hits both alike. A worker times a greedy decision (batch 1) and a learner step
-(batch 12, dense targets), the medians of its repeats, and saves its Q maps of a fixed batch. The table gives the
+(batch 12, dense targets), the medians of its repeats in CPU time (one thread), and saves its Q maps of a fixed batch. The table gives the
 median over rounds and the ratio avx2 / native; then how far the two kernels' Q maps lie apart and how often their
 argmax differs. On a machine without AVX-512 both choices are the same kernels (ratio ~1, no difference).
 """
@@ -59,10 +59,10 @@ def worker(checkpoint: str, repeats: int, q_out: Path) -> dict:
     for name, fn in (("decision", decide), ("learner step", learn)):
         fn()  # warm-up: the first call builds the kernels
         samples = []
-        for _ in range(repeats):
-            t = time.perf_counter()
+        for _ in range(repeats):  # CPU time: on a machine shared with other jobs it tracks the work better than wall
+            t = time.process_time()
             fn()
-            samples.append((time.perf_counter() - t) * 1000.0)
+            samples.append((time.process_time() - t) * 1000.0)
         times[name] = statistics.median(samples)
     fresh = UncGraspPolicy.from_pretrained(checkpoint).eval()
     with torch.no_grad():
@@ -99,7 +99,7 @@ def main() -> None:
         q = {choice: np.load(f"{tmp}/{choice}.npy") for choice in results}
     print(f"\n{args.checkpoint}, one thread; ATen kernels: avx2 {results['avx2'][0]['capability']}, "
           f"native {results['native'][0]['capability']}")
-    print("| work | avx2 [ms] | native [ms] | avx2 / native |\n| --- | --- | --- | --- |")
+    print("| work | avx2 [CPU ms] | native [CPU ms] | avx2 / native |\n| --- | --- | --- | --- |")
     for name in results["avx2"][0]["times_ms"]:
         a, n = (statistics.median(r["times_ms"][name] for r in results[c]) for c in ("avx2", "native"))
         print(f"| {name} | {a:.1f} | {n:.1f} | {a / n:.2f} |")

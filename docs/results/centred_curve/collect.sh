@@ -77,6 +77,20 @@ $PY docs/results/online_curve/make_report.py --offline $START --curve "epistemic
   pair "AVX2: total adaptive (s8) - the start" "$(found pin_total_s8)" "$PSTART"
   pair "AVX2: epistemic adaptive - aleatoric adaptive (scene means)" "$P3000" "$(found pin_aleatoric_s8)"
   pair "AVX2: epistemic adaptive - total adaptive (scene means)" "$P3000" "$(found pin_total_s8)"
+  echo
+  echo "Both evaluations of each checkpoint (AVX-512 and AVX2) as repeats, scene means:"
+  echo
+  B500=$(found $(for s in "${SEEDS[@]}"; do echo pin_curve_s${s}_000500 cc_curve_s${s}_000500; done))
+  B3000=$(found $(for s in "${SEEDS[@]}"; do echo pin_curve_s${s}_003000 cc_curve_s${s}_003000; done))
+  BSAC=$(found $(for s in "${SEEDS[@]}"; do echo pin_sac_s$s cc_sac_s$s; done))
+  BSTART=$(found pin_mv14000 cc_mv14000); BALE=$(found pin_aleatoric_s8 cc_aleatoric_s8)
+  pair "both: 500 steps - the start" "$B500" "$BSTART"
+  pair "both: 3000 steps - the start" "$B3000" "$BSTART"
+  pair "both: sac - the start" "$BSAC" "$BSTART"
+  pair "both: epistemic adaptive - sac" "$B3000" "$BSAC"
+  pair "both: epistemic adaptive - aleatoric adaptive" "$B3000" "$BALE"
+  pair "both: aleatoric adaptive - the start" "$BALE" "$BSTART"
+  echo
   pair "AVX2 - AVX-512, the start" "$PSTART" "$START"
   pair "AVX2 - AVX-512, the shipped online policy" "$(found pin_epi14k)" "docs/results/pick_centring/metrics/rerun_cc_epi_from14k_s0"
   pair "AVX2 here - session 25's machine, the start" "$PSTART" "docs/results/pick_centring/metrics/cc_mv14000_anneal"

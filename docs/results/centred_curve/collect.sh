@@ -3,7 +3,7 @@
 # policy, every 500 steps, each checkpoint evaluated with the pick centring it carries, on one machine.
 #   EVAL  run_scenes.py's evaluations: cc_mv14000 (the start), cc_curve_s<SEED>_<STEP> for each seed and step,
 #         labels_v, labels_centred (the references made beside them)
-#         cc_aleatoric_s8, cc_total_s8..s10, cc_curve_s8_003000_nostop (session 28, the same AVX-512 kernels), and pin_* (session 28: the same
+#         cc_aleatoric_s8, cc_total_s8..s11, cc_curve_s8_003000_nostop (session 28, the same AVX-512 kernels), and pin_* (session 28: the same
 #         checkpoints again under the AVX2 cap, docs/results/cpu_kernels)
 #   RUNS  the online runs' folders (epi_curve_s<SEED>/, with online_summary.json)
 #   bash docs/results/centred_curve/collect.sh EVAL RUNS
@@ -17,10 +17,10 @@ H60=docs/results/held_out_60/metrics
 if [ -d "$EVAL" ]; then
   names=(cc_mv14000 labels_v labels_centred)
   for s in "${SEEDS[@]}"; do for st in "${STEPS[@]}"; do names+=(cc_curve_s${s}_$st); done; names+=(cc_sac_s$s); done
-  names+=(cc_aleatoric_s8 cc_total_s8 cc_total_s9 cc_total_s10 cc_curve_s8_003000_nostop pin_mv14000 pin_epi14k pin_aleatoric_s8 pin_total_s8)
+  names+=(cc_aleatoric_s8 cc_total_s8 cc_total_s9 cc_total_s10 cc_total_s11 cc_curve_s8_003000_nostop pin_mv14000 pin_epi14k pin_aleatoric_s8 pin_total_s8)
   for s in "${SEEDS[@]}"; do names+=(pin_curve_s${s}_000500 pin_curve_s${s}_003000 pin_sac_s$s); done
   keep_metrics $D $EVAL "${names[@]}"
-  keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo epi_curve_s$s sac_curve_s$s; done) aleatoric_curve_s8 total_curve_s8 total_curve_s9 total_curve_s10
+  keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo epi_curve_s$s sac_curve_s$s; done) aleatoric_curve_s8 total_curve_s8 total_curve_s9 total_curve_s10 total_curve_s11
 fi
 START=$(found cc_mv14000)
 mkdir -p $P
@@ -54,7 +54,7 @@ $PY docs/results/online_curve/make_report.py --offline $START --curve "epistemic
   pair "3000 steps - the labels" "$LAST" "$(found labels_v)"
   pair "3000 steps - the labels, centred" "$LAST" "$(found labels_centred)"
   pair "the start - the labels" "$START" "$(found labels_v)"
-  ALE=$(found cc_aleatoric_s8); TOT=$(found cc_total_s8 cc_total_s9 cc_total_s10)
+  ALE=$(found cc_aleatoric_s8); TOT=$(found cc_total_s8 cc_total_s9 cc_total_s10 cc_total_s11)
   pair "aleatoric adaptive (s8), 3000 steps - the start" "$ALE" "$START"
   pair "total adaptive ($(seeds $TOT)), 3000 steps - the start" "$TOT" "$START"
   pair "total adaptive - sac, 3000 steps (scene means)" "$TOT" "$SAC"
@@ -97,10 +97,10 @@ $PY docs/results/online_curve/make_report.py --offline $START --curve "epistemic
   pair "AVX2 here - session 25's machine, the shipped online policy" "$(found pin_epi14k)" "docs/results/pick_centring/metrics/cc_epi_from14k_s0"
   true
 } > $D/paired.md
-pool total "$(found cc_total_s8 cc_total_s9 cc_total_s10)"
+pool total "$(found cc_total_s8 cc_total_s9 cc_total_s10 cc_total_s11)"
 mapfile -t METHODS < <(opt "epistemic adaptive" $P/curve_003000; opt "sac" $P/sac; opt "total adaptive" $P/total)
 seeds_table "${METHODS[@]}" > $D/seeds.md
 [ -n "$SAC" ] && echo "- epistemic adaptive - sac, on the runs' means: $($PY docs/results/online_protocol/run_level.py "$LAST" "$SAC" | tr '\n' ' ')" >> $D/seeds.md
-$PY docs/results/mixed96/runs_table.py $(for r in epi_curve_s{8,9,10} sac_curve_s{8,9,10} aleatoric_curve_s8 total_curve_s{8,9,10}; do
+$PY docs/results/mixed96/runs_table.py $(for r in epi_curve_s{8,9,10} sac_curve_s{8,9,10} aleatoric_curve_s8 total_curve_s{8,9,10,11}; do
     [ -f $D/runs/$r/online_summary.json ] && echo $D/runs/$r; done) > $D/runs.md
 true

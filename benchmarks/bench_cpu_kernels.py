@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from lerobot_uncgrasp.reproducibility import CPU_KERNEL_CAPS, CPU_KERNELS_ENV
+
 CHECKPOINT = "pretrained/offline-mv-n3-96x128-mixed-14k"
 
 
@@ -86,14 +88,14 @@ def main() -> None:
     import numpy as np
     from tqdm import tqdm
 
-    env = {k: v for k, v in os.environ.items() if k not in ("ONEDNN_MAX_CPU_ISA", "ATEN_CPU_CAPABILITY")}
+    env = {k: v for k, v in os.environ.items() if k not in CPU_KERNEL_CAPS}
     results = {"avx2": [], "native": []}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in tqdm(range(args.rounds), desc="rounds"):
             for choice in results:
                 cmd = [sys.executable, __file__, "--worker", choice, "--checkpoint", args.checkpoint,
                        "--repeats", str(args.repeats), "--q_out", f"{tmp}/{choice}.npy"]
-                done = subprocess.run(cmd, env=dict(env, UNCGRASP_CPU_KERNELS=choice, OMP_NUM_THREADS="1"),
+                done = subprocess.run(cmd, env=dict(env, **{CPU_KERNELS_ENV: choice}, OMP_NUM_THREADS="1"),
                                       capture_output=True, text=True, check=True)
                 results[choice].append(json.loads(done.stdout.splitlines()[-1]))
         q = {choice: np.load(f"{tmp}/{choice}.npy") for choice in results}

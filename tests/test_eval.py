@@ -279,7 +279,7 @@ def test_uncgrasp_caps_torchs_cpu_kernels_at_avx2_unless_the_user_chose_them():
     probe = ("import os, torch; from lerobot.utils.import_utils import register_third_party_plugins; "
              "register_third_party_plugins(); "
              "print(torch.backends.cpu.get_cpu_capability(), os.environ.get('ONEDNN_MAX_CPU_ISA'))")
-    unset = {k: v for k, v in os.environ.items() if k not in CPU_KERNEL_CAPS}
+    unset = {k: v for k, v in os.environ.items() if k not in CPU_KERNEL_CAPS and k != CPU_KERNELS_ENV}
 
     def kernels(env: dict) -> list[str]:
         done = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120)

@@ -16,19 +16,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pick_centring"))
-from probe import RULES  # noqa: E402  (the shipped greedy rules, as every probe sets them)
+from probe import CentringProbe  # noqa: E402  (the shipped greedy rules, the rows completed by the outcome)
 
-from lerobot_uncgrasp.eval.run import PolicyGrasper, default_eval_env, run_episodes  # noqa: E402
+from lerobot_uncgrasp.eval.run import default_eval_env, run_episodes  # noqa: E402
 
 
-class RecordingGrasper(PolicyGrasper):
-    """A checkpoint with the shipped greedy rules; one row per grasp sent, completed by the outcome."""
+class RecordingGrasper(CentringProbe):
+    """A checkpoint with the shipped greedy rules and its own centring; one row per grasp sent, with its maps."""
 
     def __init__(self, path: str):
-        super().__init__(path)
-        for name, value in RULES.items():
-            setattr(self.policy.config, name, value)
-        self.rows: list[dict] = []
+        super().__init__(path, radius=None)
 
     def act(self, env):
         action = super().act(env)
@@ -42,10 +39,9 @@ class RecordingGrasper(PolicyGrasper):
         return action
 
     def outcome(self, scene_seed: int, info: dict) -> None:
+        if self.rows and "held" not in self.rows[-1]:
+            self.rows[-1]["refused"] = bool(info.get("refused", False))
         super().outcome(scene_seed, info)
-        if self.rows and "success" not in self.rows[-1]:
-            self.rows[-1].update(success=bool(info.get("grasp_success", False)), scene=int(scene_seed),
-                                 refused=bool(info.get("refused", False)))
 
 
 def main() -> None:
@@ -56,7 +52,9 @@ def main() -> None:
     args = p.parse_args()
     grasper = RecordingGrasper(args.checkpoint)
     run_episodes(grasper, default_eval_env(), [int(s) for s in args.seeds.split(",")], progress=False)
-    rows = [r for r in grasper.rows if "success" in r and not r["refused"]]
+    rows = [r for r in grasper.rows if "held" in r and not r["refused"]]
+    for row in rows:
+        row["success"] = row.pop("held")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(args.out, **{k: np.stack([r[k] for r in rows]) for k in rows[0]}, checkpoint=args.checkpoint)
     print(f"{len(rows)} grasps, {100 * np.mean([r['success'] for r in rows]):.1f} % held -> {args.out}")

@@ -19,11 +19,13 @@ RULES = {"min_grasp_q": 0.1, "retry_area_radius": 0.045}
 
 
 class CentringProbe(PolicyGrasper):
-    """A centring checkpoint with the shipped greedy rules, one row per pick in `rows`, completed by the outcome."""
+    """A centring checkpoint with the shipped greedy rules, one row per pick in `rows`, completed by the outcome.
+    `radius` None keeps the checkpoint's own `pick_centring_radius`."""
 
-    def __init__(self, path: str, radius: float, **overrides):
+    def __init__(self, path: str, radius: float | None, **overrides):
         super().__init__(path)
-        for name, value in {**RULES, "pick_centring_radius": radius, **overrides}.items():
+        centring = {} if radius is None else {"pick_centring_radius": radius}
+        for name, value in {**RULES, **centring, **overrides}.items():
             setattr(self.policy.config, name, value)
         self.rows: list[dict] = []
 

@@ -44,6 +44,12 @@ def test_a_paired_difference_takes_the_same_scenes_and_only_those():
     mean, half, pairs = paired_difference(before, after)
     assert pairs == 2 and mean == pytest.approx((0.75 + 0.25) / 2) and half == pytest.approx(ci95([0.75, 0.25]))
     assert paired_difference(before, run({5: (4, 1)}))[2] == 0
+    # Repeats of a scene (other camera noise) are averaged before pairing: one difference per scene.
+    repeated = aggregate([EpisodeResult(scene_seed=s, repeat=r, attempts=4, successes=k, objects_total=4, objects_remaining=4 - k)
+                          for s, r, k in ((1, 0, 4), (1, 1, 2), (2, 0, 3), (2, 1, 3))])
+    assert repeated["scenes"] == 2 and repeated["episodes"] == 4
+    mean, half, pairs = paired_difference(before, repeated)
+    assert pairs == 2 and mean == pytest.approx((0.5 + 0.25) / 2) and half == pytest.approx(ci95([0.5, 0.25]))
 
 
 def test_saved_episodes_come_from_the_pickles_or_else_from_the_rows_a_report_keeps(tmp_path):
@@ -180,6 +186,24 @@ def test_methods_face_the_same_scene_and_write_their_files(tmp_path, tiny_checkp
     for row in side_by_side:
         assert {k: row[k] for k in ("attempts", "successes", "objects_removed")} == {
             k: rows[0][k] for k in ("attempts", "successes", "objects_removed")}
+
+
+def test_a_greedy_policys_repeats_are_the_same_bins_under_other_camera_noise(tiny_checkpoint):
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.eval.run import make_grasper, run_episodes
+
+    env = UncGraspBinEnvConfig(**TINY_ENV)
+    grasper = make_grasper(str(tiny_checkpoint))
+    episodes = run_episodes(grasper, env, [900_001, 900_002], repeats=3, progress=False)
+    assert [(e.scene_seed, e.repeat) for e in episodes] == [(s, r) for s in (900_001, 900_002) for r in range(3)]
+    assert len({e.objects_total for e in episodes if e.scene_seed == 900_001}) == 1  # the same bin each time
+    # A split evaluation (one repeat per job) gives the same episodes as the whole one.
+    again = run_episodes(grasper, env, [900_001], repeats=1, progress=False, first_repeat=2)[0]
+    assert (again.repeat, again.attempts, again.outcomes, again.attempt_classes) == (
+        2, episodes[2].attempts, episodes[2].outcomes, episodes[2].attempt_classes)
+    # Repeat 0 sees the scene's own noise stream: what a one-repeat evaluation saw before repeats had their own.
+    first = run_episodes(grasper, env, [900_001], progress=False)[0]
+    assert (first.attempts, first.outcomes) == (episodes[0].attempts, episodes[0].outcomes)
 
 
 def test_cli_evaluates_the_oracle(tmp_path):

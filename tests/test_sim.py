@@ -206,6 +206,21 @@ def test_same_seed_same_scene_same_outcomes():
             assert a == b
 
 
+def test_a_sensor_seed_shows_the_same_bin_under_another_draw_of_camera_noise(scene):
+    """An evaluation repeat: the settled scene is the seed's, only the D415's noise is drawn anew."""
+    def seen(sensor_seed):
+        scene.reset(seed=7, object_set="mixed", num_objects=6, sensor_seed=sensor_seed)
+        return scene.data.qpos.copy(), scene.render()[1]
+
+    (pose0, depth0), (pose1, depth1), (_, depth1b) = seen(None), seen(1), seen(1)
+    np.testing.assert_array_equal(pose0, pose1)
+    np.testing.assert_array_equal(depth1, depth1b)
+    valid = (depth0 > 0) & (depth1 > 0)
+    assert (depth0[valid] != depth1[valid]).mean() > 0.1  # other noise
+    assert np.abs(depth0[valid] - depth1[valid]).mean() < 0.003  # on the same surfaces
+    assert not np.array_equal(seen(2)[1], depth1)
+
+
 def test_empty_bin_has_no_objects(scene):
     scene.reset(seed=1, object_set="regular", num_objects=5)
     empty = scene.empty_bin_maps()

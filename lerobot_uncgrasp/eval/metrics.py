@@ -4,7 +4,7 @@ An episode is one predefined scene (a seed) cleared for at most `max_attempts` g
 grasp success rate = successes / attempts; clearing rate = objects picked / objects in the bin once
 the scene settled (objects that fell out while settling, or were knocked out, are not cleared).
 Aggregates are the mean, standard deviation and 95 % confidence half-width (Student t) over episodes
-(scenes x repeats), with the pooled counts behind them; `per_class` splits success and removal by
+(scenes x repeats, as the protocol pools run seeds x scenes), with the pooled counts behind them; `per_class` splits success and removal by
 object class (regular, transparent, curved, irregular) where the env reports it (the twin), and
 `calibration` compares the oracle's predicted hold with the outcome where a grasper predicts one.
 """
@@ -86,15 +86,22 @@ def ci95(values: list[float]) -> float:
     return float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
 
 
-def paired_difference(before: dict, after: dict, key: str = "grasp_success_rate") -> tuple[float, float, int]:
-    """Mean and 95 % CI half-width of `after - before` over the episodes both evaluations ran on the same
-    (scene seed, repeat), from their metrics' `per_episode` rows: (mean, half-width, pairs). Pairing takes the
-    scenes' own difficulty out of the comparison; (nan, nan, 0) when no episode pairs."""
-    def by_scene(metrics: dict) -> dict:
-        return {(r["scene_seed"], r.get("repeat", 0)): r[key] for r in metrics.get("per_episode", [])
-                if not math.isnan(r[key])}
+def scene_means(rows, key: str) -> dict[int, float]:
+    """{scene seed: mean of `key` over its repeats} from `EpisodeResult`s or per-episode rows (dicts)."""
+    by: dict[int, list[float]] = {}
+    for r in rows:
+        seed, value = (r["scene_seed"], r[key]) if isinstance(r, dict) else (r.scene_seed, getattr(r, key))
+        if not math.isnan(value):
+            by.setdefault(int(seed), []).append(float(value))
+    return {seed: float(np.mean(v)) for seed, v in by.items()}
 
-    b, a = by_scene(before), by_scene(after)
+
+def paired_difference(before: dict, after: dict, key: str = "grasp_success_rate") -> tuple[float, float, int]:
+    """Mean and 95 % CI half-width of `after - before` over the scenes both evaluations ran, each scene's
+    repeats averaged first, from their metrics' `per_episode` rows: (mean, half-width, pairs). Pairing takes
+    the scenes' own difficulty out of the comparison; (nan, nan, 0) when no scene pairs."""
+    b = scene_means(before.get("per_episode", []), key)
+    a = scene_means(after.get("per_episode", []), key)
     diffs = [a[k] - b[k] for k in sorted(b.keys() & a.keys())]
     if not diffs:
         return float("nan"), float("nan"), 0
@@ -215,6 +222,7 @@ def aggregate(episodes: list[EpisodeResult]) -> dict:
         "refused": sum(e.refused for e in episodes),
         "errors": sum(e.errors for e in episodes),
         "episodes": len(episodes),
+        "scenes": len({e.scene_seed for e in episodes}),
         **extra,
         "per_episode": [e.row() for e in episodes],
     }
@@ -229,7 +237,8 @@ def saved_episodes(out: Path | str) -> dict[int, object]:
     if found or not metrics.is_file():
         return found
     rows = json.loads(metrics.read_text()).get("per_episode", [])
-    return {int(row["scene_seed"]): SimpleNamespace(**row) for row in rows if row.get("repeat", 0) == 0}
+    first = min((row.get("repeat", 0) for row in rows), default=0)  # one repeat per scene: the first one kept
+    return {int(row["scene_seed"]): SimpleNamespace(**row) for row in rows if row.get("repeat", 0) == first}
 
 
 def write_episodes_csv(path: Path, episodes: list[EpisodeResult], extra: dict | None = None) -> None:

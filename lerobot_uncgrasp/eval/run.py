@@ -8,8 +8,10 @@
     uncgrasp-eval --run_dir=outputs/online_mv --output_dir=...              # every checkpoint: curves
 
 Every method faces the same arrangements (a scene is its seed); an episode is `env.max_attempts`
-(25) grasps or a clear bin; policies act greedily. Writes metrics.json (grasp_success_rate,
-clearing_rate, mean/std/95 % CI over scenes x repeats, the counts, `per_class` success and removal
+(25) grasps or a clear bin; policies act greedily. `--repeats=R` runs each scene R times, each under
+its own draw of camera noise: a greedy policy's score on a bin moves with that noise, so one repeat is
+one sample of it. Writes metrics.json (grasp_success_rate, clearing_rate, mean/std/95 % CI over
+scenes x repeats, the counts, `per_class` success and removal
 per object class, the oracle's `calibration`), episodes.csv, PNG plots (per_class.png) and, for
 learned policies, the reward and normalised uncertainty maps of the first `map_scenes` scenes, and
 `diagnostics` (per grasp in diagnostics.csv: the scheduled UCB bonus against the Q gap, whether UCB
@@ -66,7 +68,7 @@ class UncGraspEvalConfig:
     # Set from --policy.path: "oracle", "random" or a checkpoint folder (pretrained_model).
     policy_path: str | None = None
     scene_seeds: list[int] = field(default_factory=lambda: list(DEFAULT_SCENE_SEEDS))
-    repeats: int = 1
+    repeats: int = 1  # each scene again under another draw of camera noise (repeat r: sensor seed r)
     # Learning curves: an uncgrasp-online output folder (all its checkpoints) and/or checkpoint folders.
     run_dir: str | None = None
     checkpoints: list[str] = field(default_factory=list)
@@ -266,14 +268,18 @@ def _env_for(env_cfg: EnvConfig, map_shape: tuple[int, int] | None):
 
 
 def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: int = 1, map_dir: Path | None = None,
-                 map_scenes: int = 0, label: str = "", progress: bool = True) -> list[EpisodeResult]:
-    """Each (scene seed, repeat) once: reset to the scene, grasp until clear or out of attempts."""
+                 map_scenes: int = 0, label: str = "", progress: bool = True, first_repeat: int = 0) -> list[EpisodeResult]:
+    """Each (scene seed, repeat) once: reset to the scene, grasp until clear or out of attempts.
+
+    A repeat is the same bin under another draw of camera noise (repeat r > 0: `sensor_seed` r; repeat 0 the
+    scene's own stream, what every single evaluation sees), so a greedy policy's repeats are distinct episodes.
+    `first_repeat` numbers them from there (one repeat of a split evaluation)."""
     env = _env_for(env_cfg, grasper.map_shape)
     results = []
-    jobs = [(s, r) for s in scene_seeds for r in range(repeats)]
+    jobs = [(s, r) for s in scene_seeds for r in range(first_repeat, first_repeat + repeats)]
     try:
         for n, (seed, repeat) in enumerate(tqdm(jobs, desc=f"eval {label}".strip(), disable=not progress, leave=False)):
-            _, info = env.reset(seed=int(seed))
+            _, info = env.reset(seed=int(seed), options={"sensor_seed": repeat} if repeat else None)
             if hasattr(grasper, "new_episode"):
                 grasper.new_episode()
             ep = EpisodeResult(scene_seed=int(seed), repeat=repeat, objects_total=int(info["objects_total"]),
@@ -281,7 +287,7 @@ def run_episodes(grasper, env_cfg: EnvConfig, scene_seeds: list[int], repeats: i
                                objects_total_by_class=dict(info.get("objects_total_by_class", {})))
             if "objects_picked" in info:
                 ep.objects_picked = int(info["objects_picked"])
-            if map_dir is not None and repeat == 0 and n // repeats < map_scenes and hasattr(grasper, "maps"):
+            if map_dir is not None and repeat == first_repeat and n // repeats < map_scenes and hasattr(grasper, "maps"):
                 maps, pixel = grasper.maps(env)
                 m = env.unwrapped.last_maps
                 map_dir.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,8 @@ class UncGraspBinEnv(gym.Env):
 
     Reward 1 for a held grasp, 0 otherwise; terminated when the bin is clear, truncated after
     `max_attempts`. Refused actions (NaN, outside the workspace or limits, unreachable) give reward 0,
-    move nothing and set `info["refused"]` and `info["refusal_reason"]`.
+    move nothing and set `info["refused"]` and `info["refusal_reason"]`. `reset` options: `object_set`,
+    `num_objects`, and `sensor_seed` (the same scene under another draw of camera noise).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
@@ -104,7 +105,8 @@ class UncGraspBinEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         scene_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        self.scene.reset(seed=scene_seed, object_set=options.get("object_set"), num_objects=options.get("num_objects"))
+        self.scene.reset(seed=scene_seed, object_set=options.get("object_set"), num_objects=options.get("num_objects"),
+                         sensor_seed=options.get("sensor_seed"))
         self.attempts = 0
         self.successes = 0
         return self._obs(), self._info()

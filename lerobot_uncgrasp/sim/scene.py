@@ -130,11 +130,14 @@ class BinScene:
         num_objects: int | None = None,
         specs: list[ObjectSpec] | None = None,
         poses: list[tuple[float, ...]] | None = None,
+        sensor_seed: int | None = None,
     ) -> None:
         """A new scene: draw objects, drop them into the bin, settle. Same seed, same scene.
 
         `specs` replaces the random draw with given objects; `poses` (x, y, z, qw, qx, qy, qz in
-        the base frame, one per spec) places them instead of dropping them at random.
+        the base frame, one per spec) places them instead of dropping them at random. `sensor_seed`
+        gives the settled scene a fresh stream of camera noise (the same bin seen by another noise
+        draw: an evaluation repeat); None goes on with the stream the scene was drawn from.
         """
         self.rng = np.random.default_rng(seed)
         object_set = object_set or self.config.object_set
@@ -152,6 +155,8 @@ class BinScene:
         self._build()
         self._drop_and_settle(poses)
         self.present = [not r for r in self.removed]
+        if sensor_seed is not None:
+            self.rng = np.random.default_rng([int(sensor_seed), 0 if seed is None else int(seed)])
         self.last_frame, self.last_maps = None, None
 
     def _build(self) -> None:

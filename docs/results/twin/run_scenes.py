@@ -288,6 +288,9 @@ def main():
     p.add_argument("--clear_depth", action="store_true",
                    help="an ablation of the camera: the D415 model sees clear objects as opaque ones "
                         "(--env.depth_sees_clear_objects=true)")
+    p.add_argument("--repeat", type=int, default=0,
+                   help="the evaluation repeat: each scene under camera noise drawn from sensor seed R (0: the scene's "
+                        "own stream, as every single evaluation); one folder per repeat, pair them as scene means")
     p.add_argument("--lcb", type=float, default=0.0,
                    help="rank greedy picks by Q - K * the ensemble's std (pessimism): the policy's greedy_lcb_ratio")
     args = p.parse_args()
@@ -341,13 +344,15 @@ def main():
             path = saved / f"{seed}.pkl"
             if path.exists():
                 continue
-            episode = run_episodes(grasper, env_cfg, [seed], 1, None, 0, args.method, progress=False)[0]
+            episode = run_episodes(grasper, env_cfg, [seed], 1, None, 0, args.method, progress=False,
+                                   first_repeat=args.repeat)[0]
             path.write_bytes(pickle.dumps(episode))
             print(seed, episode.attempts, episode.successes, episode.objects_total, episode.objects_removed, flush=True)
     found = saved_episodes(args.out)
     episodes = [found[s] for s in seeds if s in found]
     metrics = {"method": args.method, "policy_path": args.method, "task": env_cfg.task, "num_objects": env_cfg.num_objects,
                "max_attempts": env_cfg.max_attempts, "scene_seeds": [e.scene_seed for e in episodes], "repeats": 1,
+               "repeat": args.repeat,
                "environment": software_environment(), **aggregate(episodes)}
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     write_episodes_csv(args.out / "episodes.csv", episodes, {"method": args.method})

@@ -223,6 +223,31 @@ def test_min_grasp_q_stops_a_greedy_decision_by_the_maps_best_q_and_never_an_exp
             assert bool(gated.last_selection["no_grasp"][0]) is not grasps, (threshold, explore)
 
 
+def test_min_explore_score_stops_an_explorer_whose_best_score_is_below_it_and_never_a_greedy_decision():
+    """An actor whose map offers nothing, not even optimistically, takes a new bin instead of grasping at nothing."""
+    batch = maps_batch()
+    for exploration in ("ucb", "sac"):
+        policy = make_policy(exploration=exploration)
+        with torch.no_grad():
+            policy.model.critic_out.bias[:, 0] += 0.5
+        torch.manual_seed(0)
+        policy.select_action(batch, explore=True)
+        explored = float(policy.last_selection["q"][0])
+        assert 0 < explored < 1
+        for threshold, explorer_grasps in ((1e-3, True), (0.999, False)):
+            gated = make_policy(exploration=exploration, min_explore_score=threshold)
+            gated.load_state_dict(policy.state_dict())
+            for explore in (False, True):
+                gated.reset()
+                gated.select_action(batch, explore=explore)
+                grasps = explorer_grasps or not explore
+                assert bool(gated.last_selection["no_grasp"][0]) is not grasps, (exploration, threshold, explore)
+                if not grasps:
+                    assert "min_explore_score" in gated.last_selection["reason"][0]
+    with pytest.raises(ValueError, match="min_explore_score"):
+        make_policy(min_explore_score=1.0)
+
+
 def test_without_retry_memory_the_same_heights_draw_the_same_grasp():
     policy = make_policy(retry_exclusion_radius=0.0)
     batch = maps_batch()

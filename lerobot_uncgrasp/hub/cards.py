@@ -20,6 +20,7 @@ UNCERTAINTY_KEYS = (
     "ucb_schedule_steps", "temperature_init", "learn_temperature", "bootstrap", "bootstrap_prob",
     # how a greedy decision avoids a failed spot, when it stops and where it centres: the card's metrics depend on them
     "retry_exclusion_radius", "retry_area_radius", "retry_area_failures", "min_grasp_q", "pick_centring_radius",
+    "min_explore_score",
     # other spellings, for checkpoints of other versions
     "num_agents", "critic_type", "uncertainty_kind", "strategy", "ucb_delta", "delta", "delta_schedule",
 )

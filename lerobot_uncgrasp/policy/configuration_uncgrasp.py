@@ -113,6 +113,13 @@ class UncGraspConfig(PreTrainedConfig):
     # (configs/offline_{mv,qr}.json, so the online runs from them) and the four headline 96x128
     # checkpoints in pretrained/ set 0.1.
     min_grasp_q: float = 0.0
+    # > 0: an exploring decision (an online actor) makes no grasp, and the actor takes a new bin, when the best
+    # exploration score on the map (Q + delta * V for ucb, the sampled actions' Q for sac) is below this: not
+    # even the optimist sees anything worth a try. Replayed on the twin, epistemic adaptive's training grasps
+    # aimed at no object at all in 23 % of its attempts (117 of 500, mean Q 0.013, bonus 0.0004), in streaks
+    # of up to 17 at a bin's end, where only what the critic cannot see was left (docs/results/sensor_repeats).
+    # 0: explore until the bin is clear or out of attempts (the paper's actor; every run before session 29).
+    min_explore_score: float = 0.0
     # > 0: a greedy decision ranks the pixels by Q - kappa * sigma, sigma the agents' disagreement (the square
     # root of v_epistemic), instead of by Q: the argmax of an imperfect critic lands where it overestimates
     # most, and the agents disagree most there. Exploring actors ignore it (they add the UCB bonus instead).
@@ -281,6 +288,8 @@ class UncGraspConfig(PreTrainedConfig):
             raise ValueError(f"greedy_lcb_ratio must be a finite number >= 0, got {self.greedy_lcb_ratio}")
         if not 0.0 <= self.min_grasp_q < 1.0:
             raise ValueError(f"min_grasp_q must lie in [0, 1), got {self.min_grasp_q}")
+        if not 0.0 <= self.min_explore_score < 1.0:
+            raise ValueError(f"min_explore_score must lie in [0, 1), got {self.min_explore_score}")
         if self.outcome_disc_radius < 0 or self.outcome_disc_max_step <= 0:
             raise ValueError(f"outcome_disc_radius must be >= 0 and outcome_disc_max_step > 0 [m], got "
                              f"{self.outcome_disc_radius}, {self.outcome_disc_max_step}")

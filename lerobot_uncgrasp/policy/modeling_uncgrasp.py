@@ -360,6 +360,9 @@ class UncGraspPolicy(PreTrainedPolicy):
             best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
             too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
             no_grasp = no_grasp | too_low
+        elif self.config.min_explore_score > 0 and explore:
+            too_low = ~no_grasp & (flat.amax(dim=1) < self.config.min_explore_score)  # flat: the ranked score, -inf off the candidates
+            no_grasp = no_grasp | too_low
         ranked = torch.stack([rows, cols], dim=1)
         if self.config.pick_centring_radius > 0 and (not explore or self.config.pick_centring_when_exploring):
             centred = surface_centred_pixels(height, candidates, ranked, self.config.pick_centring_radius / self.grid.cell_size,
@@ -379,7 +382,10 @@ class UncGraspPolicy(PreTrainedPolicy):
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
         ranked[no_grasp] = -1
-        reasons = [(f"the best grasp's Q is below min_grasp_q = {self.config.min_grasp_q:g}: nothing looks graspable"
+        low_reason = (f"the best exploration score is below min_explore_score = {self.config.min_explore_score:g}: nothing "
+                      "looks worth a try" if explore else
+                      f"the best grasp's Q is below min_grasp_q = {self.config.min_grasp_q:g}: nothing looks graspable")
+        reasons = [(low_reason
                     if too_low[b] else self._no_grasp_reason(mask[b], finite[b], candidates[b])) if no_grasp[b] else ""
                    for b in range(B)]
         if broken.any():

@@ -34,6 +34,26 @@ def _wait_for(path, timeout, proc=None):
         time.sleep(0.2)
 
 
+def test_the_runs_ray_workers_are_as_nice_as_its_driver(tmp_path):
+    """Not Ray's default of 15 more, which lets any other process on the machine starve the actors and learners."""
+    import ray
+
+    from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
+    from lerobot_uncgrasp.online.config import OnlineConfig
+    from lerobot_uncgrasp.online.run import _start_ray
+    from lerobot_uncgrasp.policy.configuration_uncgrasp import UncGraspConfig
+
+    def niceness() -> int:  # nested: pickled by value, so a worker need not import this module
+        return os.nice(0)
+
+    cfg = OnlineConfig(policy=UncGraspConfig(**TINY_POLICY), env=UncGraspBinEnvConfig(**TINY_ENV), output_dir=tmp_path / "run")
+    assert _start_ray(cfg)
+    try:
+        assert ray.get(ray.remote(num_cpus=0)(niceness).remote(), timeout=300) == niceness()
+    finally:
+        ray.shutdown()
+
+
 def test_online_run_checkpoints_and_survives_a_killed_learner(tmp_path):
     import ray
 

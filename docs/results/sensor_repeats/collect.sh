@@ -63,7 +63,13 @@ pool start "$START"; pool labels "$LABELS"; pool epistemic "$EPI"; pool sac "$SA
   pair "epistemic adaptive - total adaptive" "$AEPI" "$ATOT"
   true
 } > $D/paired.md
-mapfile -t METHODS < <(opt "epistemic adaptive (runs x repeats)" $P/epistemic; opt "sac" $P/sac; opt "total adaptive" $P/total
-    opt "epistemic adaptive, min_explore_score 0.1" $P/mes; opt "the start (repeats)" $P/start; opt "heuristic labels (repeats)" $P/labels)
-seeds_table "${METHODS[@]}" > $D/seeds.md
+runs() {  # PREFIX SUFFIX SEED...: per seed its repeat 0 (pin_ or bare) and repeat 1 (rep1_) evaluations, "+"-joined
+  local prefix=$1 suffix=$2 s r out=(); shift 2
+  for s in "$@"; do r=$(found $prefix$s$suffix rep1_${prefix#pin_}$s$suffix); [ -n "$r" ] && out+=("${r//,/+}"); done
+  (IFS=,; echo "${out[*]}")
+}
+$PY $D/repeats_table.py --methods "epistemic adaptive=$(runs pin_curve_s _003000 "${SEEDS[@]}")" \
+  "sac=$(runs pin_sac_s "" "${SEEDS[@]}")" "total adaptive=$(runs pin_total_s "" "${TSEEDS[@]}")" \
+  "epistemic adaptive, min_explore_score 0.1=$(runs mes_s "" "${SEEDS[@]}")" "the start (offline 14k)=${START//,/+}" \
+  "heuristic labels=${LABELS//,/+}" > $D/seeds.md
 true

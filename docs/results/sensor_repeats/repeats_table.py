@@ -1,11 +1,13 @@
 """One checkpoint's evaluation repeats side by side: how far camera noise alone moves its score on the same bins.
 
     .venv/bin/python docs/results/sensor_repeats/repeats_table.py LABEL=EVAL_R0,EVAL_R1[,...] [LABEL=...]
+    .venv/bin/python docs/results/sensor_repeats/repeats_table.py --methods LABEL=RUN1_R0+RUN1_R1,RUN2_R0+RUN2_R1 [...]
 
 Each EVAL is a `docs/results/twin/run_scenes.py --repeat R` folder (or the metrics.json a report keeps) of the same
 checkpoint on the same scenes. Per row: each repeat's success and clearing over the scenes, their mean, the standard
 deviation between repeats, and the paired difference of the second repeat against the first with its 95 % CI over
-the scenes: what a comparison of two identical policies reads when each is evaluated once.
+the scenes: what a comparison of two identical policies reads when each is evaluated once. With --methods, one row
+per method: mean and 95 % CI over its runs x repeats x scenes, and over its runs (each run's mean over its repeats).
 """
 
 from __future__ import annotations
@@ -34,7 +36,28 @@ def row(label: str, folders: list[str]) -> str:
     return f"| {label} | {len(repeats)} | {len(scenes)} | " + " | ".join(cells) + " |"
 
 
+def methods(*specs: str) -> None:
+    """LABEL=R0+R1,R0+R1,...: per method its runs (comma-separated), each the `+`-joined folders of its repeats."""
+    print("| policy | runs | evaluations | success [%] | clearing [%] | success per run, mean of its repeats [%] "
+          "| success over runs [%] | clearing over runs [%] |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for spec in specs:
+        label, runs = spec.split("=", 1)
+        runs = [[saved_episodes(f) for f in run.split("+")] for run in runs.split(",")]
+        cells = {}
+        for key, _ in METRICS:
+            episodes = [getattr(e, key) for run in runs for rep in run for e in rep.values()]
+            per_run = [np.mean([getattr(e, key) for rep in run for e in rep.values()]) for run in runs]
+            over = f"{100 * np.mean(per_run):.1f}" + (f" ± {100 * ci95(per_run):.1f}" if len(per_run) > 1 else "")
+            cells[key] = (f"{100 * np.mean(episodes):.1f} ± {100 * ci95(episodes):.1f}", per_run, over)
+        print(f"| {label} | {len(runs)} | {sum(len(r) for r in runs)} | {cells['grasp_success_rate'][0]} | "
+              f"{cells['clearing_rate'][0]} | {' / '.join(f'{100 * v:.1f}' for v in cells['grasp_success_rate'][1])} | "
+              f"{cells['grasp_success_rate'][2]} | {cells['clearing_rate'][2]} |")
+
+
 def main(*specs: str) -> None:
+    if specs and specs[0] == "--methods":
+        return methods(*specs[1:])
     head = ["policy", "repeats", "scenes"]
     for _, name in METRICS:
         head += [f"{name} per repeat [%]", f"{name}, mean [%]", f"{name}, SD over repeats [points]",

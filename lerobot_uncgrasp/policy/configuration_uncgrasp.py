@@ -117,8 +117,9 @@ class UncGraspConfig(PreTrainedConfig):
     # exploration score on the map (Q + delta * V for ucb, the sampled actions' Q for sac) is below this: not
     # even the optimist sees anything worth a try. Replayed on the twin, epistemic adaptive's training grasps
     # aimed at no object at all in 23 % of its attempts (117 of 500, mean Q 0.013, bonus 0.0004), in streaks
-    # of up to 17 at a bin's end, where only what the critic cannot see was left (docs/results/training_grasps).
-    # 0: explore until the bin is clear or out of attempts (the paper's actor; every run before session 29).
+    # of up to 17 at a bin's end, where only clear objects were left (docs/results/training_grasps). At 0.1 those
+    # fall to 1-3 % and the training grasps hold 50 % against 40 %, but greedy evaluation is level (-0.9 +- 2.0
+    # points of success over three seeds). 0: explore until the bin is clear or out of attempts (the paper's actor).
     min_explore_score: float = 0.0
     # > 0: a greedy decision ranks the pixels by Q - kappa * sigma, sigma the agents' disagreement (the square
     # root of v_epistemic), instead of by Q: the argmax of an imperfect critic lands where it overestimates

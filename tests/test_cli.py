@@ -92,6 +92,13 @@ def test_help_exits_zero(script, capsys):
     assert "usage" in capsys.readouterr().out.lower()
 
 
+def test_the_policys_help_lists_its_fields():
+    """draccus puts each config field's comment through argparse's %-formatting: a stray "% of" there breaks --help."""
+    from lerobot_uncgrasp.scripts.uncgrasp_online import main
+
+    assert exit_code(main, ["--policy.type=uncgrasp", "--help"]) == 0
+
+
 # -- uncgrasp-online --------------------------------------------------------------------------------
 
 

@@ -62,14 +62,14 @@ class UncGraspConfig(PreTrainedConfig):
     ucb_ratio: float = 1.0  # delta
     # What delta multiplies: "std" (sqrt(V), in Q's units: Q + delta * sigma, the usual UCB) or "variance"
     # (V, the paper's Eq. 3.12 as written). Measured on the offline MV 48x64 checkpoint (4000 steps), 50
-    # decisions on held-out hard bins, delta = 1: with V UCB changed 18 % of the choices, to the 2nd best
+    # decisions on held-out hard bins, delta = 1: with V UCB changed 18 percent of the choices, to the 2nd best
     # pixel (the bonus varies by 0.008 over the 10 best pixels, half their Q gap of 0.017: a tie-breaker);
-    # with sqrt(V) 62 %, to a median Q rank of 2 at 0.010 Q given up (docs/results/ucb_scale/report.md).
+    # with sqrt(V) 62 percent, to a median Q rank of 2 at 0.010 Q given up (docs/results/ucb_scale/report.md).
     ucb_scale: str = "std"
     # Where the cup lands, the pick: > 0 ranks each pixel by the lowest score within this many cells
     # (a square window; invalid depth counts as the map's lowest score), so the pick keeps away from
     # the edges where one cell decides whether the rim overhangs. 0: the pixel's own score (the paper).
-    # Measured worse: 2 cells took the offline 96x128 policy from 36.6 to 24.4 % success on the held-out
+    # Measured worse: 2 cells took the offline 96x128 policy from 36.6 to 24.4 percent success on the held-out
     # hard bins, with more rims over an edge (docs/results/online_frames/report.md); 1 cell: -1.0 +- 3.4 points on
     # the 60 held-out hard scenes, again with more (docs/results/greedy_rotations).
     pick_erosion: int = 0
@@ -79,7 +79,7 @@ class UncGraspConfig(PreTrainedConfig):
     # excluded until `reset()` (the next bin). The policy sees this from its own observations, so it acts
     # the same under lerobot-eval, the online actor and the real cell. 0: the paper's memoryless greedy pick.
     # Measured: the offline 96x128 policy spent 246 of its 500 greedy attempts within a cup radius of an
-    # earlier failure (9.8 % of them held); a cup radius (15 mm) took it from 36.6 to 43.4 % success on the
+    # earlier failure (9.8 percent of them held); a cup radius (15 mm) took it from 36.6 to 43.4 percent success on the
     # held-out hard bins (docs/results/offline_labels/report.md).
     retry_exclusion_radius: float = 0.015
     retry_min_height_change: float = 0.005
@@ -88,15 +88,15 @@ class UncGraspConfig(PreTrainedConfig):
     # though something in the disc moved (a block that tore off fell back, a neighbour was pushed). Measured on
     # the offline MV policy's 444 attempts on the 20 validation scenes: "nothing moved" saw 160 of the 227
     # failures; a mean drop under 0.02 m sees 222 of them and 6 of the 217 held grasps, which lower their disc
-    # by 36 mm or more in 90 % of cases. Measured not to pay: 0.01 / 0.02 m raised success by 2.0 / 2.2 points
+    # by 36 mm or more in 90 percent of cases. Measured not to pay: 0.01 / 0.02 m raised success by 2.0 / 2.2 points
     # and lowered clearing by 1.5 / 1.8 on those scenes, as more episodes end on the stop rule with objects left
     # (docs/results/failure_memory). 0: only "nothing moved".
     retry_min_drop: float = 0.0
     # > 0: where `retry_area_failures` grasps of an episode failed within this radius [m] of each other, the
     # whole disc of this radius around the last of them is excluded too, until `reset()`: a spot that failed
     # twice is an object that does not hold there. Measured on the offline policy's attempts with the 15 mm
-    # memory: after one failure within about two cup radii 26 % held, after two or more 10 %, elsewhere 60 %. 0.045
-    # (three cup radii), chosen on validation scenes, lifts the offline MV policy from 48.8 to 53.1 % success
+    # memory: after one failure within about two cup radii 26 percent held, after two or more 10 percent, elsewhere 60 percent. 0.045
+    # (three cup radii), chosen on validation scenes, lifts the offline MV policy from 48.8 to 53.1 percent success
     # on the held-out hard bins with the stop rule, sac by 4 points, and leaves the UCB-trained policies level
     # (docs/results/retry_area). Greedy decisions only, as `min_grasp_q`: every online run learned without it.
     # 0: only the `retry_exclusion_radius` disc of each failure (which this needs > 0).
@@ -107,7 +107,7 @@ class UncGraspConfig(PreTrainedConfig):
     # nothing above 0. Exploring actors ignore it, since exploring is how a critic learns what it rates low
     # (and every online run was measured learning without it). 0: always grasp the argmax until the attempt
     # limit (the paper's policy, and a net whose Q is not yet trained on labels). 0.1, chosen on validation
-    # scenes by a rule fixed beforehand, lifts the offline policy from 43.4 to 48.8 % success on the held-out
+    # scenes by a rule fixed beforehand, lifts the offline policy from 43.4 to 48.8 percent success on the held-out
     # hard bins at the same clearing, and every epistemic-adaptive run by 2-11 points at 0-3 points of
     # clearing; 0.2 trades clearing for success (docs/results/stop_rule). The offline recipes
     # (configs/offline_{mv,qr}.json, so the online runs from them) and the four headline 96x128
@@ -116,9 +116,9 @@ class UncGraspConfig(PreTrainedConfig):
     # > 0: an exploring decision (an online actor) makes no grasp, and the actor takes a new bin, when the best
     # exploration score on the map (Q + delta * V for ucb, the sampled actions' Q for sac) is below this: not
     # even the optimist sees anything worth a try. Replayed on the twin, epistemic adaptive's training grasps
-    # aimed at no object at all in 23 % of its attempts (117 of 500, mean Q 0.013, bonus 0.0004), in streaks
-    # of up to 17 at a bin's end, where only clear objects were left (docs/results/training_grasps). At 0.1 those
-    # fall to 1-3 % and the training grasps hold 50 % against 40 %, but greedy evaluation is level (-0.9 +- 2.0
+    # aimed at no object at all in 100-120 of its 500 attempts (mean Q 0.013, bonus 0.01), in streaks of up to
+    # 17 at a bin's end, where only clear objects were left (docs/results/training_grasps). At 0.1 those fall to
+    # 5-14 and the training grasps hold 1 in 2 against 2 in 5, but greedy evaluation is level (-0.9 +- 2.0
     # points of success over three seeds). 0: explore until the bin is clear or out of attempts (the paper's actor).
     min_explore_score: float = 0.0
     # > 0: a greedy decision ranks the pixels by Q - kappa * sigma, sigma the agents' disagreement (the square
@@ -170,7 +170,7 @@ class UncGraspConfig(PreTrainedConfig):
     grad_clip_norm: float = 10.0
     # `lerobot-train`'s schedule of every group's learning rate: "constant", or "cosine" (annealed to zero
     # over the run's steps). Measured with augment_quarter_turns, 4000 steps: the critic's peak bias halved but
-    # the policy scored 41.6 % against 43.4 % on the held-out hard bins (docs/results/offline_labels/report.md).
+    # the policy scored 41.6 percent against 43.4 percent on the held-out hard bins (docs/results/offline_labels/report.md).
     lr_schedule: str = "constant"
 
     # SAC actor: a tanh-squashed Gaussian per pixel, mean bounded by max_tilt.

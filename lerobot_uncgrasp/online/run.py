@@ -41,7 +41,7 @@ def _start_ray(cfg: OnlineConfig) -> bool:
     if ray.is_initialized():
         return False
     # RAY_worker_niceness, an increment over the niceness a worker inherits: Ray adds 15, so the actors and learners,
-    # the whole run, yield to anything else on the machine (an evaluation beside it slowed a run 3-4x here). 0: they
+    # the whole run, yield to anything else on the machine (two evaluations beside a run slowed it about 7x here). 0: they
     # run as nicely as the driver.
     env = {"env_vars": {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false", "OMP_NUM_THREADS": str(cfg.torch_threads),
                         "RAY_worker_niceness": "0"}}

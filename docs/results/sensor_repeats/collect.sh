@@ -13,8 +13,8 @@ source docs/results/lib.sh
 BASES="$EVAL $D/metrics docs/results/centred_curve/metrics"
 SEEDS=(8 9 10); TSEEDS=(8 9 10 11)
 if [ -d "$EVAL" ]; then
-  names=(rep1_mv14000 rep2_mv14000 rep1_labels rep2_labels pin_total_s9 pin_total_s10 pin_total_s11)
-  for s in "${SEEDS[@]}"; do names+=(rep1_curve_s${s}_003000 rep1_sac_s$s mes_s$s rep1_mes_s$s); done
+  names=(rep1_mv14000 rep2_mv14000 rep1_labels rep2_labels pin_total_s9 pin_total_s10 pin_total_s11 rep1_aleatoric_s8)
+  for s in "${SEEDS[@]}"; do names+=(rep1_curve_s${s}_003000 rep1_curve_s${s}_000500 rep1_sac_s$s mes_s$s rep1_mes_s$s); done
   for s in "${TSEEDS[@]}"; do names+=(rep1_total_s$s); done
   keep_metrics $D $EVAL "${names[@]}"
 fi
@@ -25,6 +25,8 @@ EPI=$(found $(for s in "${SEEDS[@]}"; do echo pin_curve_s${s}_003000 rep1_curve_
 SAC=$(found $(for s in "${SEEDS[@]}"; do echo pin_sac_s$s rep1_sac_s$s; done))
 TOT=$(found $(for s in "${TSEEDS[@]}"; do echo pin_total_s$s rep1_total_s$s; done))
 MES=$(found $(for s in "${SEEDS[@]}"; do echo mes_s$s rep1_mes_s$s; done))
+ALE=$(found pin_aleatoric_s8 rep1_aleatoric_s8)
+E500=$(found $(for s in "${SEEDS[@]}"; do echo pin_curve_s${s}_000500 rep1_curve_s${s}_000500; done))
 {
   row() { [ -n "$2" ] && [[ $2 == *,* ]] && echo "$1=$2"; true; }
   mapfile -t ROWS < <(row "the start (offline 14k)" "$START"; row "heuristic labels" "$LABELS"
@@ -32,6 +34,8 @@ MES=$(found $(for s in "${SEEDS[@]}"; do echo mes_s$s rep1_mes_s$s; done))
     for s in "${SEEDS[@]}"; do row "sac s$s" "$(found pin_sac_s$s rep1_sac_s$s)"; done
     for s in "${TSEEDS[@]}"; do row "total adaptive s$s" "$(found pin_total_s$s rep1_total_s$s)"; done
     for s in "${SEEDS[@]}"; do row "epistemic adaptive, min_explore_score 0.1, s$s" "$(found mes_s$s rep1_mes_s$s)"; done
+    row "aleatoric adaptive s8" "$ALE"
+    for s in "${SEEDS[@]}"; do row "epistemic adaptive s$s, 500 steps" "$(found pin_curve_s${s}_000500 rep1_curve_s${s}_000500)"; done
     row "the start, AVX-512 as a repeat (repeat 0 under AVX-512, then AVX2)" "$(found cc_mv14000 pin_mv14000)")
   $PY $D/repeats_table.py "${ROWS[@]}"
 } > $D/repeats.md
@@ -51,6 +55,10 @@ pool start "$START"; pool labels "$LABELS"; pool epistemic "$EPI"; pool sac "$SA
   pair "epistemic adaptive with min_explore_score 0.1 (3 x 2) - the start" "$MES" "$START"
   pair "epistemic adaptive with min_explore_score 0.1 - without it (the same seeds)" "$MES" "$EPI"
   pair "epistemic adaptive with min_explore_score 0.1 - total adaptive" "$MES" "$TOT"
+  pair "aleatoric adaptive (1 x 2) - the start" "$ALE" "$START"
+  pair "epistemic adaptive - aleatoric adaptive" "$EPI" "$ALE"
+  pair "epistemic adaptive, 500 steps (3 x 2) - the start" "$E500" "$START"
+  pair "epistemic adaptive, 3000 steps - 500 steps" "$EPI" "$E500"
   echo
   echo "With the AVX-512 evaluations of docs/results/centred_curve as one more repeat of each checkpoint:"
   echo
@@ -70,6 +78,7 @@ runs() {  # PREFIX SUFFIX SEED...: per seed its repeat 0 (pin_ or bare) and repe
 }
 $PY $D/repeats_table.py --methods "epistemic adaptive=$(runs pin_curve_s _003000 "${SEEDS[@]}")" \
   "sac=$(runs pin_sac_s "" "${SEEDS[@]}")" "total adaptive=$(runs pin_total_s "" "${TSEEDS[@]}")" \
-  "epistemic adaptive, min_explore_score 0.1=$(runs mes_s "" "${SEEDS[@]}")" "the start (offline 14k)=${START//,/+}" \
+  "epistemic adaptive, min_explore_score 0.1=$(runs mes_s "" "${SEEDS[@]}")" "aleatoric adaptive=${ALE//,/+}" \
+  "epistemic adaptive, 500 steps=$(runs pin_curve_s _000500 "${SEEDS[@]}")" "the start (offline 14k)=${START//,/+}" \
   "heuristic labels=${LABELS//,/+}" > $D/seeds.md
 true

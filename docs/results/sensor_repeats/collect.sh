@@ -11,9 +11,9 @@ set -e
 EVAL=$1; D=docs/results/sensor_repeats; P=$D/metrics/pooled; PY=.venv/bin/python
 source docs/results/lib.sh
 BASES="$EVAL $D/metrics docs/results/centred_curve/metrics"
-SEEDS=(8 9 10); TSEEDS=(8 9 10 11)
+SEEDS=(8 9 10); TSEEDS=(8 9 10 11 12)
 if [ -d "$EVAL" ]; then
-  names=(rep1_mv14000 rep2_mv14000 rep1_labels rep2_labels pin_total_s9 pin_total_s10 pin_total_s11 rep1_aleatoric_s8)
+  names=(rep1_mv14000 rep2_mv14000 rep1_labels rep2_labels pin_total_s9 pin_total_s10 pin_total_s11 pin_total_s12 rep1_aleatoric_s8)
   for s in "${SEEDS[@]}"; do names+=(rep1_curve_s${s}_003000 rep1_curve_s${s}_000500 rep1_sac_s$s mes_s$s rep1_mes_s$s); done
   for s in "${TSEEDS[@]}"; do names+=(rep1_total_s$s); done
   keep_metrics $D $EVAL "${names[@]}"
@@ -46,7 +46,7 @@ pool start "$START"; pool labels "$LABELS"; pool epistemic "$EPI"; pool sac "$SA
   echo
   pair "epistemic adaptive (3 seeds x 2 repeats) - the start (3 repeats)" "$EPI" "$START"
   pair "sac (3 x 2) - the start" "$SAC" "$START"
-  pair "total adaptive (4 x 2) - the start" "$TOT" "$START"
+  pair "total adaptive (5 x 2) - the start" "$TOT" "$START"
   pair "epistemic adaptive - sac" "$EPI" "$SAC"
   pair "epistemic adaptive - total adaptive" "$EPI" "$TOT"
   pair "total adaptive - sac" "$TOT" "$SAC"

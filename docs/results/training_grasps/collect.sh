@@ -7,7 +7,7 @@ D=docs/results/training_grasps; R=$D/replays
 args=()
 for s in 8 9 10; do args+=("epistemic-s$s=$R/epi_curve_s$s.json"); done
 for s in 8 9 10; do args+=("sac-s$s=$R/sac_curve_s$s.json"); done
-for s in 8 9 10 11; do args+=("total-s$s=$R/total_curve_s$s.json"); done
+for s in 8 9 10 11 12; do args+=("total-s$s=$R/total_curve_s$s.json"); done
 args+=("aleatoric-s8=$R/aleatoric_curve_s8.json")
 for s in 8 9 10; do args+=("epistemic-min-explore-s$s=$R/mes_s$s.json"); done
 .venv/bin/python $D/tables.py $D "${args[@]}" > /dev/null

@@ -86,13 +86,12 @@ def ci95(values: list[float]) -> float:
     return float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
 
 
-def scene_means(rows, key: str) -> dict[int, float]:
-    """{scene seed: mean of `key` over its repeats} from `EpisodeResult`s or per-episode rows (dicts)."""
+def scene_means(rows: list[dict], key: str) -> dict[int, float]:
+    """{scene seed: mean of `key` over its repeats} from a metrics.json's per-episode rows."""
     by: dict[int, list[float]] = {}
     for r in rows:
-        seed, value = (r["scene_seed"], r[key]) if isinstance(r, dict) else (r.scene_seed, getattr(r, key))
-        if not math.isnan(value):
-            by.setdefault(int(seed), []).append(float(value))
+        if not math.isnan(r[key]):
+            by.setdefault(int(r["scene_seed"]), []).append(float(r[key]))
     return {seed: float(np.mean(v)) for seed, v in by.items()}
 
 

@@ -353,15 +353,14 @@ class UncGraspPolicy(PreTrainedPolicy):
         batch_index = torch.arange(B, device=score.device)
         chosen_ok = candidates[batch_index, rows, cols]
         no_grasp = no_grasp | ~chosen_ok  # belt and braces: the chosen pixel itself must be a candidate
+        # The stop rule: a greedy decision stops when the map's best Q is below min_grasp_q ("nothing looks
+        # graspable"); an explorer, which learns what its critic rates low by grasping there, only when even its best
+        # exploration score (flat: the ranked score, -inf off the candidates) is below min_explore_score.
+        threshold = self.config.min_explore_score if explore else self.config.min_grasp_q
         too_low = torch.zeros_like(no_grasp)
-        if self.config.min_grasp_q > 0 and not explore:
-            # Greedy decisions only: an explorer learns what its critic rates low by grasping there (and every
-            # online run was measured learning without the rule). "Nothing looks graspable" is the map's best Q.
-            best_q = torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
-            too_low = ~no_grasp & (best_q < self.config.min_grasp_q)
-            no_grasp = no_grasp | too_low
-        elif self.config.min_explore_score > 0 and explore:
-            too_low = ~no_grasp & (flat.amax(dim=1) < self.config.min_explore_score)  # flat: the ranked score, -inf off the candidates
+        if threshold > 0:
+            best = flat.amax(dim=1) if explore else torch.where(candidates, q_map, -torch.inf).reshape(B, -1).amax(dim=1)
+            too_low = ~no_grasp & (best < threshold)
             no_grasp = no_grasp | too_low
         ranked = torch.stack([rows, cols], dim=1)
         if self.config.pick_centring_radius > 0 and (not explore or self.config.pick_centring_when_exploring):
@@ -382,10 +381,8 @@ class UncGraspPolicy(PreTrainedPolicy):
         pixel = torch.stack([rows, cols], dim=1)
         pixel[no_grasp] = -1
         ranked[no_grasp] = -1
-        low_reason = (f"the best exploration score is below min_explore_score = {self.config.min_explore_score:g}: nothing "
-                      "looks worth a try" if explore else
-                      f"the best grasp's Q is below min_grasp_q = {self.config.min_grasp_q:g}: nothing looks graspable")
-        reasons = [(low_reason
+        reasons = [((f"the best exploration score is below min_explore_score = {threshold:g}: nothing looks worth a try"
+                     if explore else f"the best grasp's Q is below min_grasp_q = {threshold:g}: nothing looks graspable")
                     if too_low[b] else self._no_grasp_reason(mask[b], finite[b], candidates[b])) if no_grasp[b] else ""
                    for b in range(B)]
         if broken.any():

@@ -8,7 +8,7 @@ deterministic, so resetting each bin to its seed and executing its grasps in ord
 what each grasp was aimed at (`info["object_class"]`, "" for no object: the floor, a wall, empty space) and which
 objects were still in the bin. Every replayed outcome is checked against the recorded one (`agree`). The run's
 per-decision diagnostics (RUN_DIR/replay/diagnostics_actor_00.jsonl: the UCB bonus at the chosen pixel) are joined
-by order. The env is the one the protocol's runs trained on (hard bins of 10-17 objects, 25 attempts, 96x128 maps).
+by order. The env is the run's own, from its last checkpoint's online_config.json.
 """
 
 from __future__ import annotations
@@ -26,10 +26,22 @@ import pandas as pd  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig  # noqa: E402
+from lerobot_uncgrasp.hub.transfer import ONLINE_CONFIG  # noqa: E402
 from lerobot_uncgrasp.online.actor import make_grasp_env  # noqa: E402
 
 COLUMNS = ["action", "next.reward", "scene.seed", "episode_index", "grasp.q", "grasp.uncertainty", "grasp.objects_remaining"]
-TRAINING_ENV = dict(task="hard", num_objects=10, max_num_objects=17, max_attempts=25, map_height=96, map_width=128)
+# The fields that shape a bin and what the camera sees of it (the rest of an env config is LeRobot's bookkeeping).
+SCENE_FIELDS = ("task", "mode", "num_objects", "max_num_objects", "max_attempts", "map_height", "map_width", "camera_width",
+                "camera_height", "cell", "depth_sees_clear_objects")
+
+
+def training_env(run: Path) -> UncGraspBinEnvConfig:
+    """The env the run trained on, from its last checkpoint's online_config.json."""
+    configs = sorted(run.glob(f"checkpoints/*/pretrained_model/{ONLINE_CONFIG}"))
+    if not configs:
+        sys.exit(f"{run} has no checkpoint with an {ONLINE_CONFIG}")
+    env = json.loads(configs[-1].read_text())["env"]
+    return UncGraspBinEnvConfig(**{k: env[k] for k in SCENE_FIELDS if k in env})
 
 
 def scalar(value) -> float:
@@ -44,7 +56,7 @@ def main(run_dir: str, out: str) -> None:
     grasps = pd.concat([pd.read_parquet(f, columns=COLUMNS) for f in files], ignore_index=True)
     diagnostics_file = run / "replay" / "diagnostics_actor_00.jsonl"
     diagnostics = [json.loads(line) for line in diagnostics_file.read_text().splitlines()] if diagnostics_file.is_file() else []
-    env = make_grasp_env(UncGraspBinEnvConfig(**TRAINING_ENV))
+    env = make_grasp_env(training_env(run))
     scene = env.unwrapped.scene
     rows, bin_key, agree = [], None, 0
     try:

@@ -5,19 +5,21 @@
 #   EVAL  run_scenes.py's evaluations: ood_start / rep1_ood_start (the regular start, repeats 0 and 1, with the
 #         centring its online runs carry), ood_epi_s<S> / rep1_ood_epi_s<S> and ood_sac_s<S> / rep1_ood_sac_s<S> (its
 #         runs after 3000 steps), pin_d2_s<S>_003000 / rep1_d2_s<S>_003000 (epistemic adaptive with ucb_ratio 2 from
-#         the mixed 14k start)
-#   bash docs/results/ood_start/collect.sh EVAL
+#         the mixed 14k start, seeds 8, 9, 10)
+#   RUNS  the online runs' folders (ood_epi_s<S>/, ood_sac_s<S>/, d2_s<S>/, each with online_summary.json)
+#   bash docs/results/ood_start/collect.sh EVAL RUNS
 # Without EVAL (a folder that does not exist) it rebuilds the same tables from the metrics kept here.
 set -e
-EVAL=$1; D=docs/results/ood_start; PY=.venv/bin/python
+EVAL=$1; RUNS=$2; D=docs/results/ood_start; PY=.venv/bin/python
 source docs/results/lib.sh
 BASES="$EVAL $D/metrics docs/results/sensor_repeats/metrics docs/results/centred_curve/metrics docs/results/held_out_60/metrics"
 SEEDS=(8 9); MSEEDS=(8 9 10); TSEEDS=(8 9 10 11 12)
 if [ -d "$EVAL" ]; then
   names=(ood_start rep1_ood_start)
-  for s in "${SEEDS[@]}"; do names+=(ood_epi_s$s rep1_ood_epi_s$s ood_sac_s$s rep1_ood_sac_s$s pin_d2_s${s}_003000 rep1_d2_s${s}_003000); done
+  for s in "${SEEDS[@]}"; do names+=(ood_epi_s$s rep1_ood_epi_s$s ood_sac_s$s rep1_ood_sac_s$s); done
+  for s in "${MSEEDS[@]}"; do names+=(pin_d2_s${s}_003000 rep1_d2_s${s}_003000); done
   keep_metrics $D $EVAL "${names[@]}"
-  keep_runs $D /work/runs $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s ood_sac_s$s d2_s$s; done)
+  if [ -d "$RUNS" ]; then keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s ood_sac_s$s; done) d2_s8 d2_s9 d2_s10; fi
 fi
 runs() {  # R0_PREFIX R0_SUFFIX R1_PREFIX SEED...: per seed its two repeats, "+"-joined, the seeds comma-joined
   local p0=$1 suffix=$2 p1=$3 s r out=(); shift 3
@@ -29,7 +31,7 @@ OSTART=$(found ood_start rep1_ood_start)
 OEPI=$(runs ood_epi_s "" rep1_ood_epi_s "${SEEDS[@]}"); OSAC=$(runs ood_sac_s "" rep1_ood_sac_s "${SEEDS[@]}")
 MSTART=$(found pin_mv14000 rep1_mv14000 rep2_mv14000)
 MEPI=$(runs pin_curve_s _003000 rep1_curve_s "${MSEEDS[@]}"); MSAC=$(runs pin_sac_s "" rep1_sac_s "${MSEEDS[@]}")
-MTOT=$(runs pin_total_s "" rep1_total_s "${TSEEDS[@]}"); D2=$(runs pin_d2_s _003000 rep1_d2_s "${SEEDS[@]}")
+MTOT=$(runs pin_total_s "" rep1_total_s "${TSEEDS[@]}"); D2=$(runs pin_d2_s _003000 rep1_d2_s "${MSEEDS[@]}")
 LABELS=$(found labels_v rep1_labels rep2_labels)
 $PY docs/results/sensor_repeats/repeats_table.py --methods \
   "regular start: offline, regular bins (4k)=${OSTART//,/+}" "regular start: epistemic adaptive=$OEPI" "regular start: sac=$OSAC" \
@@ -49,7 +51,8 @@ $PY docs/results/sensor_repeats/repeats_table.py --methods \
   pair "sac: from the regular start - from the mixed start" "$(flat $OSAC)" "$(flat $MSAC)"
   pair "regular start: epistemic adaptive - mixed start: total adaptive" "$(flat $OEPI)" "$(flat $MTOT)"
   pair "mixed start: epistemic adaptive, ucb_ratio 2 - its start" "$(flat $D2)" "$MSTART"
-  pair "mixed start: epistemic adaptive, ucb_ratio 2 - ucb_ratio 1 (the same seeds 8, 9)" "$(flat $D2)" "$(flat "$(runs pin_curve_s _003000 rep1_curve_s "${SEEDS[@]}")")"
+  pair "mixed start: epistemic adaptive, ucb_ratio 2 - ucb_ratio 1 (the same seeds)" "$(flat $D2)" "$(flat $MEPI)"
+  pair "mixed start: epistemic adaptive, ucb_ratio 2 - total adaptive" "$(flat $D2)" "$(flat $MTOT)"
   true
 } > $D/paired.md
 true

@@ -5,7 +5,8 @@ deviation (the UCB bonus at δ = 1 under `ucb_scale=std`) at recorded grasps, by
 
 GRASPS.npz: `docs/results/critic_transfer/record.py`'s rows (the maps each grasp was decided on, its pixel, the class
 of the object under it). Per critic and class: the mean epistemic and aleatoric std at the grasp pixels, and the
-epistemic std there over its mean on the whole map (valid pixels), the bonus's contrast.
+epistemic std there over its mean on the whole map (valid pixels), the bonus's contrast. Writes OUT.md and OUT's
+.png (the epistemic std by class, one bar per critic).
 """
 
 from __future__ import annotations
@@ -52,9 +53,11 @@ def main() -> None:
     classes = [c for c in ("curved", "irregular", "transparent") if c in set(grasps["object_class"])]
     lines = ["| critic | " + " | ".join(f"{c}: epistemic / aleatoric std (epistemic over its map mean)" for c in classes)
              + " | all grasps: epistemic std | map mean |", "| --- |" + " --- |" * (len(classes) + 2)]
+    bars = {}
     for spec in args.critic:
         name, checkpoint = spec.split("=", 1)
         s = stds_at(checkpoint, grasps)
+        bars[name] = [s["epi"][grasps["object_class"] == c].mean() for c in classes]
         cells = []
         for c in classes:
             k = grasps["object_class"] == c
@@ -63,7 +66,27 @@ def main() -> None:
     counts = ", ".join(f"{c} {int((grasps['object_class'] == c).sum())}" for c in classes)
     text = "\n".join([f"Grasps: {len(grasps['success'])} ({counts}) from {', '.join(str(g) for g in args.grasps)}", "", *lines])
     args.out.write_text(text + "\n")
+    plot(bars, classes, args.out.with_suffix(".png"))
     print(text)
+
+
+def plot(bars: dict[str, list[float]], classes: list[str], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4))
+    width = 0.8 / len(bars)
+    for k, (name, values) in enumerate(bars.items()):
+        ax.bar(np.arange(len(classes)) + k * width, values, width, label=name)
+    ax.set_xticks(np.arange(len(classes)) + 0.4 - width / 2, classes)
+    ax.set_ylabel("epistemic std at the grasp pixels")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

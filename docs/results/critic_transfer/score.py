@@ -120,12 +120,17 @@ def plot_auc_by_class(path: Path, q: dict[str, np.ndarray], held: np.ndarray, ob
     plt.close(fig)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def parse_args(doc: str) -> argparse.Namespace:
+    """The probes' command line: OUT.md GRASPS.npz [...] --critic NAME=CHECKPOINT [...]."""
+    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("out", type=Path)
     p.add_argument("grasps", nargs="+", type=Path)
     p.add_argument("--critic", action="append", required=True, metavar="NAME=CHECKPOINT")
-    args = p.parse_args()
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse_args(__doc__)
     grasps = load_grasps(args.grasps)
     held, scenes = grasps["success"].astype(bool), grasps["scene"] * 10 + grasps["source"]
     classes = sorted(set(grasps["object_class"]))

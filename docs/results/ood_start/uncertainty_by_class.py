@@ -11,7 +11,6 @@ epistemic std there over its mean on the whole map (valid pixels), the bonus's c
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "critic_transfer"))
-from score import load_grasps  # noqa: E402
+from score import load_grasps, parse_args  # noqa: E402
 
 from lerobot_uncgrasp.online.policies import make_processors  # noqa: E402
 from lerobot_uncgrasp.perception.topdown import TopDownMaps  # noqa: E402
@@ -44,11 +43,7 @@ def stds_at(checkpoint: str, grasps: dict[str, np.ndarray]) -> dict[str, np.ndar
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("out", type=Path)
-    p.add_argument("grasps", nargs="+", type=Path)
-    p.add_argument("--critic", action="append", required=True, metavar="NAME=CHECKPOINT")
-    args = p.parse_args()
+    args = parse_args(__doc__)
     grasps = load_grasps(args.grasps)
     classes = [c for c in ("curved", "irregular", "transparent") if c in set(grasps["object_class"])]
     lines = ["| critic | " + " | ".join(f"{c}: epistemic / aleatoric std (epistemic over its map mean)" for c in classes)
@@ -76,14 +71,14 @@ def plot(bars: dict[str, list[float]], classes: list[str], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, ax = plt.subplots(figsize=(11, 4))
     width = 0.8 / len(bars)
     for k, (name, values) in enumerate(bars.items()):
         ax.bar(np.arange(len(classes)) + k * width, values, width, label=name)
     ax.set_xticks(np.arange(len(classes)) + 0.4 - width / 2, classes)
     ax.set_ylabel("epistemic std at the grasp pixels")
     ax.set_yscale("log")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -71,14 +71,14 @@ def plot(bars: dict[str, list[float]], classes: list[str], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(11, 4))
+    fig, ax = plt.subplots(figsize=(9, 4))
     width = 0.8 / len(bars)
     for k, (name, values) in enumerate(bars.items()):
         ax.bar(np.arange(len(classes)) + k * width, values, width, label=name)
     ax.set_xticks(np.arange(len(classes)) + 0.4 - width / 2, classes)
     ax.set_ylabel("epistemic std at the grasp pixels")
     ax.set_yscale("log")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

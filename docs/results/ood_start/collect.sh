@@ -4,7 +4,7 @@
 # on the 60 held-out hard scenes, every evaluation under the AVX2 cap.
 #   EVAL  run_scenes.py's evaluations: ood_start / rep1_ood_start (the regular start, repeats 0 and 1, with the
 #         centring its online runs carry), ood_epi_s<S> / rep1_ood_epi_s<S> and ood_sac_s<S> / rep1_ood_sac_s<S> (its
-#         runs after 3000 steps), pin_d2_s<S>_003000 / rep1_d2_s<S>_003000 (epistemic adaptive with ucb_ratio 2 from
+#         runs after 3000 steps; ood_epi_s<S>_000500 after 500, repeat 0 only), pin_d2_s<S>_003000 / rep1_d2_s<S>_003000 (epistemic adaptive with ucb_ratio 2 from
 #         the mixed 14k start, seeds 8, 9, 10)
 #   RUNS  the online runs' folders (ood_epi_s<S>/, ood_sac_s<S>/, d2_s<S>/, each with online_summary.json)
 #   bash docs/results/ood_start/collect.sh EVAL RUNS
@@ -16,7 +16,7 @@ BASES="$EVAL $D/metrics docs/results/sensor_repeats/metrics docs/results/centred
 SEEDS=(8 9); MSEEDS=(8 9 10); TSEEDS=(8 9 10 11 12)
 if [ -d "$EVAL" ]; then
   names=(ood_start rep1_ood_start)
-  for s in "${SEEDS[@]}"; do names+=(ood_epi_s$s rep1_ood_epi_s$s ood_sac_s$s rep1_ood_sac_s$s); done
+  for s in "${SEEDS[@]}"; do names+=(ood_epi_s$s rep1_ood_epi_s$s ood_sac_s$s rep1_ood_sac_s$s ood_epi_s${s}_000500); done
   for s in "${MSEEDS[@]}"; do names+=(pin_d2_s${s}_003000 rep1_d2_s${s}_003000); done
   keep_metrics $D $EVAL "${names[@]}"
   if [ -d "$RUNS" ]; then keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s ood_sac_s$s; done) d2_s8 d2_s9 d2_s10; fi
@@ -45,6 +45,9 @@ $PY docs/results/sensor_repeats/repeats_table.py --methods \
   pair "regular start: epistemic adaptive - its start" "$(flat $OEPI)" "$OSTART"
   pair "regular start: sac - its start" "$(flat $OSAC)" "$OSTART"
   pair "regular start: epistemic adaptive - sac" "$(flat $OEPI)" "$(flat $OSAC)"
+  E500=$(found $(for s in "${SEEDS[@]}"; do echo ood_epi_s${s}_000500; done)); E3000=$(found $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s; done))
+  pair "regular start: epistemic adaptive after 500 steps (repeat 0 only) - its start (repeat 0)" "$E500" "$(found ood_start)"
+  pair "regular start: epistemic adaptive, 3000 steps - 500 steps (repeat 0 both)" "$E3000" "$E500"
   pair "regular start - mixed start (the two offline policies)" "$OSTART" "$MSTART"
   pair "regular start - the labels" "$OSTART" "$LABELS"
   pair "epistemic adaptive: from the regular start - from the mixed start" "$(flat $OEPI)" "$(flat $MEPI)"

@@ -9,6 +9,10 @@
 #   epi_adaptive_runs PREV9 PREV10 the protocol's five epistemic-adaptive evaluations (docs/results/offline_labels'
 #                                  three per-agent runs, docs/results/online_learning's two ensemble-learner runs)
 #   sac_runs PREV9 EVAL            its four sac evaluations (session 9's two, and sac_s2_retry, sac_s3_retry in EVAL)
+#   repeat_runs R0_PREFIX SUFFIX R1_PREFIX SEED...
+#                                  per seed its repeat-0 and repeat-1 evaluations (R0_PREFIX<SEED>SUFFIX,
+#                                  R1_PREFIX<SEED>SUFFIX, those found) "+"-joined, the seeds comma-joined: a --methods
+#                                  spec of sensor_repeats/repeats_table.py
 #   found NAME...                  for each NAME, the first BASE/NAME with a metrics.json over the folders in $BASES
 #                                  (set by the collect.sh), comma-separated
 #   pool OUT LIST                  the comma list's evaluations pooled into $P/OUT by online96/pool.py (none: nothing)
@@ -49,6 +53,11 @@ found() {
       [ -f "$base/$name/metrics.json" ] && { out+=("$base/$name"); break; }
     done
   done
+  (IFS=,; echo "${out[*]}")
+}
+repeat_runs() {
+  local p0=$1 suffix=$2 p1=$3 s r out=(); shift 3
+  for s in "$@"; do r=$(found $p0$s$suffix $p1$s$suffix); [ -n "$r" ] && out+=("${r//,/+}"); done
   (IFS=,; echo "${out[*]}")
 }
 pool() { [ -n "$2" ] && .venv/bin/python docs/results/online96/pool.py $P/$1 ${2//,/ } > /dev/null; true; }

@@ -21,17 +21,12 @@ if [ -d "$EVAL" ]; then
   keep_metrics $D $EVAL "${names[@]}"
   if [ -d "$RUNS" ]; then keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s ood_sac_s$s; done) d2_s8 d2_s9 d2_s10; fi
 fi
-runs() {  # R0_PREFIX R0_SUFFIX R1_PREFIX SEED...: per seed its two repeats, "+"-joined, the seeds comma-joined
-  local p0=$1 suffix=$2 p1=$3 s r out=(); shift 3
-  for s in "$@"; do r=$(found $p0$s$suffix $p1$s$suffix); [ -n "$r" ] && out+=("${r//,/+}"); done
-  (IFS=,; echo "${out[*]}")
-}
 flat() { echo "${1//+/,}"; }
 OSTART=$(found ood_start rep1_ood_start)
-OEPI=$(runs ood_epi_s "" rep1_ood_epi_s "${SEEDS[@]}"); OSAC=$(runs ood_sac_s "" rep1_ood_sac_s "${SEEDS[@]}")
+OEPI=$(repeat_runs ood_epi_s "" rep1_ood_epi_s "${SEEDS[@]}"); OSAC=$(repeat_runs ood_sac_s "" rep1_ood_sac_s "${SEEDS[@]}")
 MSTART=$(found pin_mv14000 rep1_mv14000 rep2_mv14000)
-MEPI=$(runs pin_curve_s _003000 rep1_curve_s "${MSEEDS[@]}"); MSAC=$(runs pin_sac_s "" rep1_sac_s "${MSEEDS[@]}")
-MTOT=$(runs pin_total_s "" rep1_total_s "${TSEEDS[@]}"); D2=$(runs pin_d2_s _003000 rep1_d2_s "${MSEEDS[@]}")
+MEPI=$(repeat_runs pin_curve_s _003000 rep1_curve_s "${MSEEDS[@]}"); MSAC=$(repeat_runs pin_sac_s "" rep1_sac_s "${MSEEDS[@]}")
+MTOT=$(repeat_runs pin_total_s "" rep1_total_s "${TSEEDS[@]}"); D2=$(repeat_runs pin_d2_s _003000 rep1_d2_s "${MSEEDS[@]}")
 LABELS=$(found labels_v rep1_labels rep2_labels)
 $PY docs/results/sensor_repeats/repeats_table.py --methods \
   "regular start: offline, regular bins (4k)=${OSTART//,/+}" "regular start: epistemic adaptive=$OEPI" "regular start: sac=$OSAC" \

@@ -27,10 +27,10 @@ from lerobot_uncgrasp.policy.modeling_uncgrasp import UncGraspPolicy  # noqa: E4
 
 @torch.no_grad()
 def stds_at(checkpoint: str, grasps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Per grasp: epistemic and aleatoric std at its pixel, the epistemic std's mean over the valid pixels, Q there."""
+    """Per grasp: epistemic and aleatoric std at its pixel, and the epistemic std's mean over the valid pixels."""
     policy = UncGraspPolicy.from_pretrained(checkpoint).eval()
     preprocessor, _ = make_processors(policy.config, Path(checkpoint))
-    out = {"epi": [], "ale": [], "epi_map": [], "q": []}
+    out = {"epi": [], "ale": [], "epi_map": []}
     for c, h, m, (r, col) in zip(grasps["color"], grasps["height"], grasps["mask"], grasps["pixel"], strict=True):
         maps = policy.predict_maps(preprocessor(TopDownMaps(color=c, height=h, mask=m).to_policy_batch()))
         epi = maps["v_epistemic"][0].clamp_min(0).sqrt().numpy()
@@ -38,7 +38,6 @@ def stds_at(checkpoint: str, grasps: dict[str, np.ndarray]) -> dict[str, np.ndar
         out["epi"].append(epi[r, col])
         out["ale"].append(ale[r, col])
         out["epi_map"].append(epi[m].mean())
-        out["q"].append(maps["q"][0].numpy()[r, col])
     return {k: np.asarray(v) for k, v in out.items()}
 
 
@@ -52,10 +51,10 @@ def main() -> None:
     for spec in args.critic:
         name, checkpoint = spec.split("=", 1)
         s = stds_at(checkpoint, grasps)
-        bars[name] = [s["epi"][grasps["object_class"] == c].mean() for c in classes]
-        cells = []
+        cells, bars[name] = [], []
         for c in classes:
             k = grasps["object_class"] == c
+            bars[name].append(s["epi"][k].mean())
             cells.append(f"{s['epi'][k].mean():.3f} / {s['ale'][k].mean():.3f} ({np.mean(s['epi'][k] / s['epi_map'][k]):.1f}x)")
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['epi'].mean():.3f} | {s['epi_map'].mean():.3f} |")
     counts = ", ".join(f"{c} {int((grasps['object_class'] == c).sum())}" for c in classes)

@@ -71,14 +71,9 @@ pool start "$START"; pool labels "$LABELS"; pool epistemic "$EPI"; pool sac "$SA
   pair "epistemic adaptive - total adaptive" "$AEPI" "$ATOT"
   true
 } > $D/paired.md
-runs() {  # PREFIX SUFFIX SEED...: per seed its repeat 0 (pin_ or bare) and repeat 1 (rep1_) evaluations, "+"-joined
-  local prefix=$1 suffix=$2 s r out=(); shift 2
-  for s in "$@"; do r=$(found $prefix$s$suffix rep1_${prefix#pin_}$s$suffix); [ -n "$r" ] && out+=("${r//,/+}"); done
-  (IFS=,; echo "${out[*]}")
-}
-$PY $D/repeats_table.py --methods "epistemic adaptive=$(runs pin_curve_s _003000 "${SEEDS[@]}")" \
-  "sac=$(runs pin_sac_s "" "${SEEDS[@]}")" "total adaptive=$(runs pin_total_s "" "${TSEEDS[@]}")" \
-  "epistemic adaptive, min_explore_score 0.1=$(runs mes_s "" "${SEEDS[@]}")" "aleatoric adaptive=${ALE//,/+}" \
-  "epistemic adaptive, 500 steps=$(runs pin_curve_s _000500 "${SEEDS[@]}")" "the start (offline 14k)=${START//,/+}" \
+$PY $D/repeats_table.py --methods "epistemic adaptive=$(repeat_runs pin_curve_s _003000 rep1_curve_s "${SEEDS[@]}")" \
+  "sac=$(repeat_runs pin_sac_s "" rep1_sac_s "${SEEDS[@]}")" "total adaptive=$(repeat_runs pin_total_s "" rep1_total_s "${TSEEDS[@]}")" \
+  "epistemic adaptive, min_explore_score 0.1=$(repeat_runs mes_s "" rep1_mes_s "${SEEDS[@]}")" "aleatoric adaptive=${ALE//,/+}" \
+  "epistemic adaptive, 500 steps=$(repeat_runs pin_curve_s _000500 rep1_curve_s "${SEEDS[@]}")" "the start (offline 14k)=${START//,/+}" \
   "heuristic labels=${LABELS//,/+}" > $D/seeds.md
 true

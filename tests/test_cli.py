@@ -115,6 +115,8 @@ def test_online_typed_policy_flags_win_over_the_config_file_and_the_checkpoint(t
     cfg.validate()
     plain = parsed(OnlineConfig, [f"--config_path={config}", f"--policy.path={tiny_checkpoint}", "--output_dir=/tmp/unused", *env])
     assert (plain.policy.uncertainty, plain.policy.ucb_ratio, plain.policy.ucb_schedule) == ("epistemic", 1.0, "cosine")
+    assert (plain.policy.actor_lr, plain.policy.critic_lr) == (1e-4, 1e-4)  # the paper's online lr over the checkpoint's 1e-3
+    assert cfg.policy.critic_lr == 1e-4
     offline = parsed(OnlineConfig, [f"--config_path={REPO / 'configs' / 'online_offline.json'}",
                                     f"--policy.path={tiny_checkpoint}", "--output_dir=/tmp/unused", *env])
     assert (offline.learn, offline.explore, offline.strategy_name) == (False, False, "greedy")

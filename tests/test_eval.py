@@ -229,6 +229,20 @@ def test_overriding_one_env_flag_keeps_the_protocols_hard_scenes():
     assert (cfg.env.task, cfg.env.num_objects, cfg.env.max_attempts, cfg.env.camera_width) == ("hard", 17, 25, 320)
 
 
+def test_ablation_online_runs_learn_at_the_papers_lr_over_the_checkpoints(tiny_checkpoint):
+    """The offline recipe trains at 1e-3; the ablation's online runs at the paper's 1e-4 (docs/results/online_lr),
+    applied over the checkpoint's config as run_online_strategy applies its policy overrides."""
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_uncgrasp.eval.ablate import AblateConfig
+
+    loaded = PreTrainedConfig.from_pretrained(str(tiny_checkpoint))
+    online = PreTrainedConfig.from_pretrained(str(tiny_checkpoint), cli_overrides=AblateConfig().online_policy_overrides)
+    assert (loaded.actor_lr, loaded.critic_lr) == (1e-3, 1e-3)
+    assert (online.actor_lr, online.critic_lr) == (1e-4, 1e-4) and online.temperature_lr == loaded.temperature_lr
+    assert AblateConfig(online_lr=None).online_policy_overrides == []  # the checkpoint's own
+
+
 def test_ablation_quick_keeps_what_the_user_set_and_tables_report_percent(tmp_path):
     from lerobot_uncgrasp.eval.ablate import UNCERTAINTY_METHODS, AblateConfig
     from lerobot_uncgrasp.eval.pipeline import evaluated_with, method_name, write_comparison

@@ -81,6 +81,10 @@ class AblateConfig:
     # with the actor still trained at every pixel) 0.28; epistemic UCB with it: 0.30 after 1500 steps (10 scenes).
     # (No percent sign in these lines: draccus makes them the --help text, which argparse formats with it.)
     offline_fraction: float = 0.5
+    # The learners' actor and critic lr online: the paper's 1e-4. On the twin's hard bins (3 seeds x 2 evaluations,
+    # 60 held-out scenes) it ends 3000 steps 2.3 points of success above the offline recipe's 1e-3, and its curve
+    # does not fall after 500 steps where 1e-3's does (docs/results/online_lr). None: the offline checkpoint's.
+    online_lr: float | None = 1e-4
     num_actors: int = 1
     critics: list[str] = field(default_factory=lambda: ["mv", "qr"])
     quantiles: list[int] | None = None
@@ -104,6 +108,11 @@ class AblateConfig:
             if getattr(self, name) is None:
                 setattr(self, name, value)
         self.work_dir = Path(self.work_dir)
+
+    @property
+    def online_policy_overrides(self) -> list[str]:
+        """The policy flags an online run adds to its offline checkpoint's config."""
+        return [f"--actor_lr={self.online_lr}", f"--critic_lr={self.online_lr}"] if self.online_lr is not None else []
 
     @property
     def map_size(self) -> dict:
@@ -143,7 +152,8 @@ class Experiment:
                             seed=self.cfg.seed, train_ratio=self.cfg.train_ratio, num_actors=self.cfg.num_actors,
                             num_cpus=self.cfg.num_cpus, offline_fraction=self.cfg.offline_fraction,
                             offline_dataset_root=str(self.dataset) if self.cfg.offline_fraction > 0 else None,
-                            offline_dataset_repo_id=self.cfg.dataset_repo_id)
+                            offline_dataset_repo_id=self.cfg.dataset_repo_id,
+                            policy_overrides=self.cfg.online_policy_overrides)
         return run_dir
 
     def evaluate(self, name: str, path: Path | str) -> dict:

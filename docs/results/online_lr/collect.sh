@@ -3,9 +3,10 @@
 # lr 1e-4 beside the shipped recipe's 1e-3 (docs/results/centred_curve's runs), seeds 8, 9, 10, every 500 steps, on
 # the 60 held-out hard scenes, every evaluation under the AVX2 cap.
 #   EVAL  run_scenes.py's evaluations: pin_lr4_s<S>_<STEP> (lr 1e-4, repeat 0, every 500 steps), rep1_lr4_s<S>_000500
-#         and rep1_lr4_s<S>_003000 (repeat 1); pin_sac4_s<S> / rep1_sac4_s<S> (sac at lr 1e-4, 3000 steps); the lr 1e-3
+#         and rep1_lr4_s<S>_003000 (repeat 1); pin_sac4_s<S> / rep1_sac4_s<S> (sac at lr 1e-4, 3000 steps), pin_tot4_s8 /
+#         rep1_tot4_s8 (total adaptive at lr 1e-4, one seed); the lr 1e-3
 #         runs' evaluations are read from docs/results/sensor_repeats
-#   RUNS  the online runs' folders (lr4_s<S>/, sac4_s<S>/, each with online_summary.json)
+#   RUNS  the online runs' folders (lr4_s<S>/, sac4_s<S>/, tot4_s8/, each with online_summary.json)
 #   bash docs/results/online_lr/collect.sh EVAL RUNS
 # Without EVAL (a folder that does not exist) it rebuilds table.md, paired.md and curve.md the same from the metrics
 # kept here; tables.md's per-class intervals need the evaluations' episodes, and without them show the pooled counts.
@@ -20,8 +21,8 @@ if [ -d "$EVAL" ]; then
     for st in "${STEPS[@]}"; do names+=(pin_lr4_s${s}_$st); done
     names+=(rep1_lr4_s${s}_000500 rep1_lr4_s${s}_003000 pin_sac4_s$s rep1_sac4_s$s)
   done
-  keep_metrics $D $EVAL "${names[@]}"
-  [ -d "$RUNS" ] && keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo lr4_s$s sac4_s$s; done)
+  keep_metrics $D $EVAL "${names[@]}" pin_tot4_s8 rep1_tot4_s8
+  [ -d "$RUNS" ] && keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo lr4_s$s sac4_s$s; done) tot4_s8
 fi
 at() { found $(for s in "${SEEDS[@]}"; do echo $1$s$2; done); }
 START=$(found pin_mv14000)
@@ -36,10 +37,13 @@ MSTART=$(found pin_mv14000 rep1_mv14000 rep2_mv14000); LABELS=$(found labels_v r
 E3=$(repeat_runs pin_curve_s _003000 rep1_curve_s "${SEEDS[@]}"); E3_500=$(repeat_runs pin_curve_s _000500 rep1_curve_s "${SEEDS[@]}")
 E4=$(repeat_runs pin_lr4_s _003000 rep1_lr4_s "${SEEDS[@]}"); E4_500=$(repeat_runs pin_lr4_s _000500 rep1_lr4_s "${SEEDS[@]}")
 S3=$(repeat_runs pin_sac_s "" rep1_sac_s "${SEEDS[@]}"); S4=$(repeat_runs pin_sac4_s "" rep1_sac4_s "${SEEDS[@]}")
+T3=$(repeat_runs pin_total_s "" rep1_total_s 8 9 10 11 12); T3_8=$(repeat_runs pin_total_s "" rep1_total_s 8)
+T4=$(repeat_runs pin_tot4_s "" rep1_tot4_s 8)
 $PY docs/results/sensor_repeats/repeats_table.py --methods \
   "epistemic adaptive, lr 1e-4, 3000 steps=$E4" "epistemic adaptive, lr 1e-4, 500 steps=$E4_500" \
   "epistemic adaptive, lr 1e-3, 3000 steps=$E3" "epistemic adaptive, lr 1e-3, 500 steps=$E3_500" \
   "sac, lr 1e-4, 3000 steps=$S4" "sac, lr 1e-3, 3000 steps=$S3" \
+  "total adaptive, lr 1e-4, 3000 steps=$T4" "total adaptive, lr 1e-3, 3000 steps=$T3" \
   "the start (offline 14k)=${MSTART//,/+}" "heuristic labels=${LABELS//,/+}" \
   "oracle (session 21's machine)=$(found oracle)" "random (session 21's machine)=$(found random)" > $D/table.md
 flat() { echo "${1//+/,}"; }
@@ -57,6 +61,10 @@ flat() { echo "${1//+/,}"; }
   pair "sac, lr 1e-4 - lr 1e-3" "$(flat $S4)" "$(flat $S3)"
   pair "lr 1e-4: epistemic adaptive - sac" "$(flat $E4)" "$(flat $S4)"
   pair "lr 1e-3: epistemic adaptive - sac" "$(flat $E3)" "$(flat $S3)"
+  pair "total adaptive (s8), lr 1e-4 - the start" "$(flat $T4)" "$MSTART"
+  pair "total adaptive s8, lr 1e-4 - lr 1e-3 (the same seed)" "$(flat $T4)" "$(flat $T3_8)"
+  pair "lr 1e-4: epistemic adaptive - total adaptive (one seed)" "$(flat $E4)" "$(flat $T4)"
+  pair "lr 1e-3: epistemic adaptive - total adaptive (five seeds)" "$(flat $E3)" "$(flat $T3)"
   echo
   echo "The curves, repeat 0 only, each checkpoint against the one before (the start for 500 steps):"
   echo

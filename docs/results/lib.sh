@@ -13,6 +13,7 @@
 #                                  per seed its repeat-0 and repeat-1 evaluations (R0_PREFIX<SEED>SUFFIX,
 #                                  R1_PREFIX<SEED>SUFFIX, those found) "+"-joined, the seeds comma-joined: a --methods
 #                                  spec of sensor_repeats/repeats_table.py
+#   flat SPEC                      a repeat_runs spec as one comma list of evaluations (paired.py's input)
 #   found NAME...                  for each NAME, the first BASE/NAME with a metrics.json over the folders in $BASES
 #                                  (set by the collect.sh), comma-separated
 #   pool OUT LIST                  the comma list's evaluations pooled into $P/OUT by online96/pool.py (none: nothing)
@@ -55,6 +56,7 @@ found() {
   done
   (IFS=,; echo "${out[*]}")
 }
+flat() { echo "${1//+/,}"; }
 repeat_runs() {
   local p0=$1 suffix=$2 p1=$3 s r out=(); shift 3
   for s in "$@"; do r=$(found $p0$s$suffix $p1$s$suffix); [ -n "$r" ] && out+=("${r//,/+}"); done

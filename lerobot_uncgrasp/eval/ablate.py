@@ -22,6 +22,7 @@ from lerobot_uncgrasp.eval.pipeline import (
     cached_curve,
     cached_evaluate,
     ensure_dataset,
+    learning_rate_overrides,
     method_name,
     run_online_strategy,
     train_offline,
@@ -112,7 +113,7 @@ class AblateConfig:
     @property
     def online_policy_overrides(self) -> list[str]:
         """The policy flags an online run adds to its offline checkpoint's config."""
-        return [f"--actor_lr={self.online_lr}", f"--critic_lr={self.online_lr}"] if self.online_lr is not None else []
+        return learning_rate_overrides(self.online_lr)
 
     @property
     def map_size(self) -> dict:

@@ -79,6 +79,11 @@ def train_offline(output_dir: Path, dataset_root: Path, dataset_repo_id: str, cr
     return last
 
 
+def learning_rate_overrides(lr: float | None) -> list[str]:
+    """The policy flags that set the learners' actor and critic lr (none for None: the checkpoint's own)."""
+    return [f"--actor_lr={lr}", f"--critic_lr={lr}"] if lr is not None else []
+
+
 def run_online_strategy(output_dir: Path, policy_path: Path, env_cfg, exploration: str, uncertainty: str = "epistemic",
                         schedule: str = "cosine", online_steps: int = 3000, checkpoint_every: int = 500, seed: int = 0,
                         progress: bool = True, policy_overrides: list[str] | None = None, **overrides) -> dict:

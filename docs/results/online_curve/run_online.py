@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from lerobot_uncgrasp.envs.configs import UncGraspBinEnvConfig
-from lerobot_uncgrasp.eval.pipeline import run_online_strategy
+from lerobot_uncgrasp.eval.pipeline import learning_rate_overrides, run_online_strategy
 from lerobot_uncgrasp.online.learner import MIXED_PRECISIONS
 
 
@@ -49,7 +49,7 @@ def main() -> None:
         mix["ensemble_learner"] = not args.per_agent_learners
     summary = run_online_strategy(args.out, args.checkpoint, env, args.exploration, args.uncertainty, args.schedule,
                                   online_steps=args.steps, checkpoint_every=args.every, seed=args.seed,
-                                  policy_overrides=[*([f"--actor_lr={args.lr}", f"--critic_lr={args.lr}"] if args.lr else []),
+                                  policy_overrides=[*learning_rate_overrides(args.lr),
                                                     *(f"--{o}" for o in args.policy_override)] or None, **mix)
     print({k: summary[k] for k in summary if not isinstance(summary[k], (dict, list))})
 

@@ -4,8 +4,8 @@
 # the 60 held-out hard scenes, every evaluation under the AVX2 cap.
 #   EVAL  run_scenes.py's evaluations: pin_lr4_s<S>_<STEP> (lr 1e-4, repeat 0, every 500 steps), rep1_lr4_s<S>_000500
 #         and rep1_lr4_s<S>_003000 (repeat 1); pin_sac4_s<S> / rep1_sac4_s<S> (sac at lr 1e-4, 3000 steps), pin_tot4_s8 /
-#         rep1_tot4_s8 (total adaptive at lr 1e-4, one seed); the lr 1e-3
-#         runs' evaluations are read from docs/results/sensor_repeats
+#         rep1_tot4_s8 (total adaptive at lr 1e-4, one seed); the lr 1e-3 runs', the start's and the labels'
+#         evaluations are read from docs/results/sensor_repeats and docs/results/centred_curve
 #   RUNS  the online runs' folders (lr4_s<S>/, sac4_s<S>/, tot4_s8/, each with online_summary.json)
 #   bash docs/results/online_lr/collect.sh EVAL RUNS
 # Without EVAL (a folder that does not exist) it rebuilds table.md, paired.md and curve.md the same from the metrics
@@ -46,7 +46,6 @@ $PY docs/results/sensor_repeats/repeats_table.py --methods \
   "total adaptive, lr 1e-4, 3000 steps=$T4" "total adaptive, lr 1e-3, 3000 steps=$T3" \
   "the start (offline 14k)=${MSTART//,/+}" "heuristic labels=${LABELS//,/+}" \
   "oracle (session 21's machine)=$(found oracle)" "random (session 21's machine)=$(found random)" > $D/table.md
-flat() { echo "${1//+/,}"; }
 {
   echo "# Paired differences on the 60 held-out hard scenes, each scene's mean over every run and repeat (docs/results/online96/paired.py), points"
   echo
@@ -68,11 +67,10 @@ flat() { echo "${1//+/,}"; }
   echo
   echo "The curves, repeat 0 only, each checkpoint against the one before (the start for 500 steps):"
   echo
-  for lr in lr4 lr3; do
-    [ $lr = lr4 ] && pre=pin_lr4_s || pre=pin_curve_s
-    prev=$(found pin_mv14000)
+  for curve in "lr4 pin_lr4_s" "lr3 pin_curve_s"; do
+    set -- $curve; prev=$START
     for st in "${STEPS[@]}"; do
-      cur=$(at $pre _$st); pair "$lr $((10#$st)) steps - the checkpoint before ($(seeds "$cur"))" "$cur" "$prev"; [ -n "$cur" ] && prev=$cur
+      cur=$(at $2 _$st); pair "$1 $((10#$st)) steps - the checkpoint before ($(seeds "$cur"))" "$cur" "$prev"; [ -n "$cur" ] && prev=$cur
     done
   done
   true

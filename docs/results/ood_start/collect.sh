@@ -21,7 +21,6 @@ if [ -d "$EVAL" ]; then
   keep_metrics $D $EVAL "${names[@]}"
   if [ -d "$RUNS" ]; then keep_runs $D $RUNS $(for s in "${SEEDS[@]}"; do echo ood_epi_s$s ood_sac_s$s; done) d2_s8 d2_s9 d2_s10; fi
 fi
-flat() { echo "${1//+/,}"; }
 OSTART=$(found ood_start rep1_ood_start)
 OEPI=$(repeat_runs ood_epi_s "" rep1_ood_epi_s "${SEEDS[@]}"); OSAC=$(repeat_runs ood_sac_s "" rep1_ood_sac_s "${SEEDS[@]}")
 MSTART=$(found pin_mv14000 rep1_mv14000 rep2_mv14000)

@@ -46,6 +46,9 @@ SHIPPED_OFFLINE_MV_96_14K = "uncgrasp/offline-mv-n3-96x128-mixed-14k"
 SHIPPED_ONLINE_MV_96 = "uncgrasp/epistemic-adaptive-mv-n3-96x128"
 # 3000 online steps per agent from the 14k policy in the same regime (docs/results/offline_data section 8, run s0).
 SHIPPED_ONLINE_MV_96_14K = "uncgrasp/epistemic-adaptive-mv-n3-96x128-14k"
+# The same at the paper's online lr 1e-4 (configs/online_*.json since session 31; docs/results/online_lr, run lr4_s10,
+# the median of its three seeds).
+SHIPPED_ONLINE_MV_96_14K_LR4 = "uncgrasp/epistemic-adaptive-mv-n3-96x128-14k-lr1e-4"
 # The QR-10 twin of the mixed MV checkpoint: the same command with configs/offline_qr.json (docs/results/online_protocol).
 SHIPPED_OFFLINE_QR_96_MIXED = "uncgrasp/offline-qr10-n3-96x128-mixed"
 # Its online counterpart: 3000 online steps of epistemic-adaptive UCB from it, in the MV runs' regime
@@ -60,6 +63,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV_96_14K: "offline-mv-n3-96x128-mixed-14k",
     SHIPPED_ONLINE_MV_96: "epistemic-adaptive-mv-n3-96x128",
     SHIPPED_ONLINE_MV_96_14K: "epistemic-adaptive-mv-n3-96x128-14k",
+    SHIPPED_ONLINE_MV_96_14K_LR4: "epistemic-adaptive-mv-n3-96x128-14k-lr1e-4",
     SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
     SHIPPED_ONLINE_QR_96: "epistemic-adaptive-qr10-n3-96x128",
 }

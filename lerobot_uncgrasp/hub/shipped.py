@@ -54,6 +54,8 @@ SHIPPED_OFFLINE_QR_96_MIXED = "uncgrasp/offline-qr10-n3-96x128-mixed"
 # Its online counterpart: 3000 online steps of epistemic-adaptive UCB from it, in the MV runs' regime
 # (docs/results/online_protocol, run qr_epi_s0).
 SHIPPED_ONLINE_QR_96 = "uncgrasp/epistemic-adaptive-qr10-n3-96x128"
+# The same at the paper's online lr 1e-4 (docs/results/paper_scale, run qr4_s8).
+SHIPPED_ONLINE_QR_96_LR4 = "uncgrasp/epistemic-adaptive-qr10-n3-96x128-lr1e-4"
 SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_OFFLINE_MV: "offline-mv-n3-48x64",
     SHIPPED_ONLINE_MV: "epistemic-adaptive-mv-n3-48x64",
@@ -66,6 +68,7 @@ SHIPPED_CHECKPOINTS: dict[str, str] = {
     SHIPPED_ONLINE_MV_96_14K_LR4: "epistemic-adaptive-mv-n3-96x128-14k-lr1e-4",
     SHIPPED_OFFLINE_QR_96_MIXED: "offline-qr10-n3-96x128-mixed",
     SHIPPED_ONLINE_QR_96: "epistemic-adaptive-qr10-n3-96x128",
+    SHIPPED_ONLINE_QR_96_LR4: "epistemic-adaptive-qr10-n3-96x128-lr1e-4",
 }
 
 # A snapshot placed in huggingface_hub's cache by `cache_shipped_checkpoints` holds this file, so that a

@@ -57,6 +57,8 @@ EPI=$(flat $EPI); FIX=$(flat $FIX); SAC=$(flat $SAC); ALE=$(flat $ALE); TOT=$(fl
   pair "MV epistemic adaptive from 4000 steps - its start" "$MV4K" "$MSTART4K"
   pair "the QR-10 start - the MV 4000-step start" "$QSTART" "$MSTART4K"
   pair "QR-10 - MV epistemic adaptive, each from its 4000-step start" "$QR" "$MV4K"
+  pair "MV epistemic adaptive, from 4000 steps - from 14k" "$MV4K" "$EPI"
+  pair "the MV 4000-step start - the MV 14k start" "$MSTART4K" "$START"
   pair "the QR-10 start - the MV 14k start" "$QSTART" "$START"
   pair "QR-10 epistemic adaptive - MV epistemic adaptive from 14k" "$QR" "$EPI"
   true

@@ -2,7 +2,7 @@
 # The figures of docs/results/paper_scale/report.md: every exploration strategy after 3000 online steps at the paper's
 # lr 1e-4 from the mixed 14k start (MV), and QR-10 and MV epistemic adaptive from their 4000-step starts, on the 60 held-out hard
 # scenes, two repeats of camera noise per checkpoint, every evaluation under the AVX2 cap.
-#   EVAL  run_scenes.py's evaluations: pin_<RUN> (repeat 0) and rep1_<RUN> (repeat 1) for RUN in fix4_s<S>, ale4_s8,
+#   EVAL  run_scenes.py's evaluations: pin_<RUN> (repeat 0) and rep1_<RUN> (repeat 1) for RUN in fix4_s<S>, ale4_s<S>,
 #         tot4_s<S>, qr4_s8, mv4k4_s8 and the two 4000-step starts (qrstart, mv4kstart); epistemic adaptive (lr4), sac (sac4) and total s8 are read from
 #         docs/results/online_lr, the start and the labels from docs/results/sensor_repeats
 #   RUNS  the online runs' folders (each with online_summary.json)
@@ -13,15 +13,15 @@ set -e
 EVAL=$1; RUNS=$2; D=docs/results/paper_scale; P=$D/metrics/pooled; PY=.venv/bin/python
 source docs/results/lib.sh
 BASES="$EVAL $D/metrics docs/results/online_lr/metrics docs/results/sensor_repeats/metrics docs/results/centred_curve/metrics docs/results/held_out_60/metrics"
-NEW=(fix4_s8 fix4_s9 fix4_s10 ale4_s8 tot4_s9 tot4_s10 qr4_s8 mv4k4_s8 qrstart mv4kstart)
+NEW=(fix4_s8 fix4_s9 fix4_s10 ale4_s8 ale4_s9 tot4_s9 tot4_s10 qr4_s8 mv4k4_s8 qrstart mv4kstart)
 if [ -d "$EVAL" ]; then
   keep_metrics $D $EVAL $(for r in "${NEW[@]}"; do echo pin_$r rep1_$r; done)
-  [ -d "$RUNS" ] && keep_runs $D $RUNS "${NEW[@]::8}"
+  [ -d "$RUNS" ] && keep_runs $D $RUNS "${NEW[@]::9}"
 fi
 EPI=$(repeat_runs pin_lr4_s _003000 rep1_lr4_s _003000 8 9 10)
 FIX=$(repeat_runs pin_fix4_s "" rep1_fix4_s 8 9 10)
 SAC=$(repeat_runs pin_sac4_s "" rep1_sac4_s 8 9 10)
-ALE=$(repeat_runs pin_ale4_s "" rep1_ale4_s 8)
+ALE=$(repeat_runs pin_ale4_s "" rep1_ale4_s 8 9)
 TOT=$(repeat_runs pin_tot4_s "" rep1_tot4_s 8 9 10)
 QR=$(repeat_runs pin_qr4_s "" rep1_qr4_s 8); MV4K=$(repeat_runs pin_mv4k4_s "" rep1_mv4k4_s 8)
 START=$(found pin_mv14000 rep1_mv14000 rep2_mv14000); LABELS=$(found labels_v rep1_labels rep2_labels)
@@ -97,7 +97,7 @@ for spec in sys.argv[1:]:
     print(f"| {name} | {m['attempts'] / scenes:.1f} | {sum(left.values()):.2f} | " + " | ".join(cells)
           + f" | {100 * removed / total:.1f} | {100 * (removed + left.get('transparent', 0) * scenes) / total:.1f} |")
 PY
-ALL=(lr4_s8 lr4_s9 lr4_s10 fix4_s8 fix4_s9 fix4_s10 sac4_s8 sac4_s9 sac4_s10 ale4_s8 tot4_s8 tot4_s9 tot4_s10 qr4_s8 mv4k4_s8)
+ALL=(lr4_s8 lr4_s9 lr4_s10 fix4_s8 fix4_s9 fix4_s10 sac4_s8 sac4_s9 sac4_s10 ale4_s8 ale4_s9 tot4_s8 tot4_s9 tot4_s10 qr4_s8 mv4k4_s8)
 $PY docs/results/mixed96/runs_table.py $(for r in "${ALL[@]}"; do for b in $D/runs docs/results/online_lr/runs; do
     [ -f $b/$r/online_summary.json ] && { echo $b/$r; break; }; done; done) > $D/runs.md
 true

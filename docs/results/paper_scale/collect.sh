@@ -64,7 +64,7 @@ EPI=$(flat $EPI); FIX=$(flat $FIX); SAC=$(flat $SAC); ALE=$(flat $ALE); TOT=$(fl
   true
 } > $D/paired.md
 mkdir -p $P
-for m in epi:$EPI fixed:$FIX sac:$SAC aleatoric:$ALE total:$TOT qr:$QR start:$START qrstart:$QSTART labels:$LABELS; do
+for m in epi:$EPI fixed:$FIX sac:$SAC aleatoric:$ALE total:$TOT start:$START labels:$LABELS; do
   pool "${m%%:*}" "${m#*:}"
 done
 mapfile -t METHODS < <(opt "offline MV 14k (the start, 3 repeats)" $P/start; opt "epistemic adaptive ($L_EPI)" $P/epi
